@@ -1,0 +1,47 @@
+"""Gymnasium ids for the views of every built-in split.
+
+For each split ``<Family>-v<N>`` three ids are registered:
+
+- ``hoil/<Family>-ExpertView-v<N>``: observations in O_E (experts, demonstrations);
+- ``hoil/<Family>-LearnerView-v<N>``: observations in O_L (evaluating a learner);
+- ``hoil/<Family>-Paired-v<N>``: ``{"expert", "learner"}`` dicts (evolving data).
+
+``import hoil.envs`` registers them; ``gymnasium.make("hoil.envs:hoil/Hopper-LearnerView-v5")``
+works without the import. The learner's training env with the oracle is not a
+gymnasium id: it is :func:`hoil.envs.make_two_view_vec_env`, because the oracle
+lives in the training process.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+
+from hoil.envs.views import View, make_view_env
+from hoil.splits import list_splits
+
+_VIEW_SUFFIX: dict[View, str] = {"expert": "ExpertView", "learner": "LearnerView",
+                                 "paired": "Paired"}
+
+
+def view_env_id(split_name: str, view: View) -> str:
+    """The registered id of one view, e.g. ``("Hopper-v5", "learner")`` ->
+    ``"hoil/Hopper-LearnerView-v5"``."""
+    family, _, version = split_name.rpartition("-v")
+    return f"hoil/{family}-{_VIEW_SUFFIX[view]}-v{version}"
+
+
+def _entry_point(split: str, view: View, **kwargs: Any) -> gym.Env:
+    return make_view_env(split, view, **kwargs)
+
+
+def register_envs() -> None:
+    """Register the view ids of every built-in split (idempotent)."""
+    for split in list_splits():
+        for view in _VIEW_SUFFIX:
+            env_id = view_env_id(split.name, view)
+            if env_id not in gym.registry:
+                gym.register(env_id, entry_point=_entry_point,
+                             kwargs={"split": split.name, "view": view},
+                             disable_env_checker=True)

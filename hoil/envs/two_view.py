@@ -1,0 +1,141 @@
+"""The learner's env: observations in O_L, the expert view of each step held by the oracle.
+
+:class:`TwoViewVecEnv` wraps an SB3 VecEnv of paired-view envs (``DummyVecEnv``
+or ``SubprocVecEnv``, whose sub-envs return ``{"expert", "learner"}`` dicts) and
+splits every batch *in the main process*:
+
+- the learner half is what ``reset``/``step`` return;
+- the expert half goes into the :class:`~hoil.oracle.QueryOracle`, which gives
+  each observation an opaque key; ``env.obs_keys`` holds the keys of the
+  observations just returned, shape ``(n_envs,)``, and a finished episode's
+  ``info["terminal_observation"]`` (learner view) comes with
+  ``info["terminal_observation_key"]``;
+- infos are reduced to an allow-list (episode statistics, truncation flags),
+  because env-specific infos (reward terms, positions) can carry expert-view
+  features.
+
+Why a VecEnv wrapper and not a gymnasium wrapper: under ``SubprocVecEnv`` a
+gymnasium wrapper runs in a worker process and could only reach the oracle,
+which must be one object with one budget, through the same pipe that carries the
+observations anyway. Splitting after the pipe keeps one oracle for all
+sub-envs and one place where expert views are removed.
+
+Example::
+
+    >>> from hoil.oracle import Budget, QueryOracle
+    >>> env = make_two_view_vec_env("Hopper", n_envs=2, oracle=QueryOracle(Budget(0.5)))
+    >>> obs = env.reset()
+    >>> obs.shape, env.obs_keys.tolist()
+    ((2, 5), [0, 1])
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn, VecEnvWrapper
+
+from hoil.envs.views import EXPERT, LEARNER, make_paired_env
+from hoil.errors import HoilError
+from hoil.oracle import QueryOracle
+from hoil.splits import Split, load_split
+
+#: Info keys that reach the learner. Everything else a sub-env reports is dropped.
+DEFAULT_INFO_KEYS = frozenset({"episode", "TimeLimit.truncated", "terminal_observation"})
+
+
+class TwoViewVecEnv(VecEnvWrapper):
+    """A VecEnv in the learner view whose expert views only the oracle holds.
+
+    Args:
+        venv: a VecEnv whose observation space is ``Dict(expert=..., learner=...)``.
+        oracle: receives every expert view and counts every env step.
+        info_keys: info keys passed through to the learner (see module docstring).
+    """
+
+    def __init__(self, venv: VecEnv, oracle: QueryOracle,
+                 info_keys: Iterable[str] = DEFAULT_INFO_KEYS) -> None:
+        space = venv.observation_space
+        if not isinstance(space, spaces.Dict) or set(space.spaces) != {EXPERT, LEARNER}:
+            raise HoilError("TwoViewVecEnv needs sub-envs with {'expert', 'learner'} "
+                            f"dict observations, got {space}")
+        super().__init__(venv, observation_space=space[LEARNER])
+        self.expert_observation_space = space[EXPERT]
+        self._oracle = oracle
+        self._info_keys = frozenset(info_keys)
+        self.obs_keys = np.full(self.num_envs, -1, dtype=np.int64)
+
+    @property
+    def oracle(self) -> QueryOracle:
+        """The query oracle: the learner's only access to expert views."""
+        return self._oracle
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        self.reset_infos = [self._clean(info) for info in self.venv.reset_infos]
+        self.obs_keys = self._oracle._deposit(obs[EXPERT])
+        return obs[LEARNER]
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        clean = []
+        for info in infos:
+            terminal = info.get("terminal_observation")
+            info = self._clean(info)
+            if terminal is not None:
+                # The finished episode's last observation: deposited before the
+                # reset observation that replaced it, so its key is the smaller.
+                info["terminal_observation"] = terminal[LEARNER]
+                info["terminal_observation_key"] = int(
+                    self._oracle._deposit(terminal[EXPERT][None])[0])
+            clean.append(info)
+        self.obs_keys = self._oracle._deposit(obs[EXPERT])
+        self._oracle._record_steps(self.num_envs)
+        self.reset_infos = [self._clean(info) for info in self.venv.reset_infos]
+        return obs[LEARNER], rewards, dones, clean
+
+    def _clean(self, info: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in info.items() if k in self._info_keys}
+
+
+def paired_env_factory(split: str | Split, seed: int | None, rank: int,
+                       **kwargs: Any) -> Callable[[], gym.Env]:
+    """A picklable thunk for one paired-view sub-env (Monitor inside: true returns)."""
+    split = load_split(split)
+
+    def make() -> gym.Env:
+        env = Monitor(make_paired_env(split, **kwargs))
+        if seed is not None:  # the env itself is seeded by VecEnv.seed at the first reset
+            env.action_space.seed(seed + rank)
+        return env
+
+    return make
+
+
+def make_two_view_vec_env(split: str | Split, n_envs: int, oracle: QueryOracle,
+                          seed: int | None = 0, subprocess: bool = False,
+                          **kwargs: Any) -> TwoViewVecEnv:
+    """``n_envs`` copies of ``split``'s env, learner view out, expert view to ``oracle``.
+
+    Args:
+        split: split, name or file.
+        n_envs: number of parallel sub-envs.
+        oracle: the run's query oracle.
+        seed: sub-env ``i`` is seeded ``seed + i`` (``None``: unseeded).
+        subprocess: ``SubprocVecEnv`` instead of ``DummyVecEnv``.
+        kwargs: passed to ``gymnasium.make``.
+    """
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+        raise HoilError(f"n_envs must be a positive integer, got {n_envs!r}")
+    split = load_split(split)
+    thunks = [paired_env_factory(split, seed, rank, **kwargs) for rank in range(n_envs)]
+    venv: VecEnv = SubprocVecEnv(thunks) if subprocess else DummyVecEnv(thunks)
+    if seed is not None:
+        venv.seed(seed)
+    return TwoViewVecEnv(venv, oracle)

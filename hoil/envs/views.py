@@ -1,0 +1,134 @@
+"""Gymnasium wrappers that see one environment state through two views.
+
+- :func:`make_paired_env` builds the *paired-view* env: its observation is the
+  dict ``{"expert": o_E, "learner": o_L}`` of the very same step. It records
+  evolving data (both views) and feeds :class:`~hoil.envs.TwoViewVecEnv`,
+  which hides the expert half behind the oracle.
+- :func:`make_view_env` builds a *single-view* env (``view="expert"`` for experts
+  and demonstrations, ``view="learner"`` for evaluating a learner).
+
+Example::
+
+    >>> env = make_paired_env("Hopper-v5")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs["expert"].shape, obs["learner"].shape
+    ((6,), (5,))
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from hoil.errors import EnvVersionError, HoilError, SplitError
+from hoil.splits import AtariSplit, IndexSplit, Split, load_split
+
+View = Literal["expert", "learner", "paired"]
+EXPERT, LEARNER = "expert", "learner"
+
+
+def check_gymnasium_version() -> None:
+    """hoil's splits address Gymnasium 1.x observation layouts."""
+    major = int(gym.__version__.split(".")[0])
+    if major != 1:
+        raise EnvVersionError(f"hoil needs gymnasium 1.x, found {gym.__version__}")
+
+
+class IndexPairedViews(gym.ObservationWrapper):
+    """Split a flat observation ``(observation_size,)`` into O_E and O_L by index."""
+
+    def __init__(self, env: gym.Env, split: IndexSplit) -> None:
+        super().__init__(env)
+        space = env.observation_space
+        if not isinstance(space, spaces.Box) or space.shape != (split.observation_size,):
+            raise SplitError(
+                f"{split.origin}: {split.name}: split expects observation_size "
+                f"{split.observation_size}, but {split.env_id} observes "
+                f"{getattr(space, 'shape', space)}")
+        self._expert = np.asarray(split.expert_indices, dtype=np.intp)
+        self._learner = np.asarray(split.learner_indices, dtype=np.intp)
+        self.observation_space = spaces.Dict({
+            EXPERT: spaces.Box(space.low[self._expert], space.high[self._expert],
+                               dtype=space.dtype),
+            LEARNER: spaces.Box(space.low[self._learner], space.high[self._learner],
+                                dtype=space.dtype),
+        })
+
+    def observation(self, observation: np.ndarray) -> dict[str, np.ndarray]:
+        return {EXPERT: observation[self._expert], LEARNER: observation[self._learner]}
+
+
+class AtariPairedViews(gym.ObservationWrapper):
+    """Stacked frames (O_E) and the RAM of the same step (O_L) from one ALE instance.
+
+    The inner env is ``FrameStackObservation(AtariPreprocessing(...))``; the RAM
+    is read from its ALE right after the step whose frames it returns, shape
+    ``(128,)`` uint8.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self._ale = env.unwrapped.ale  # type: ignore[attr-defined]
+        self.observation_space = spaces.Dict({
+            EXPERT: env.observation_space,
+            LEARNER: spaces.Box(0, 255, (AtariSplit.ram_size,), dtype=np.uint8),
+        })
+
+    def observation(self, observation: np.ndarray) -> dict[str, np.ndarray]:
+        return {EXPERT: np.asarray(observation), LEARNER: self._ale.getRAM().copy()}
+
+
+class SingleView(gym.ObservationWrapper):
+    """Keep one view of a paired env (``"expert"`` or ``"learner"``)."""
+
+    def __init__(self, env: gym.Env, view: str) -> None:
+        super().__init__(env)
+        if view not in (EXPERT, LEARNER):
+            raise HoilError(f"view must be 'expert' or 'learner', got {view!r}")
+        self.view = view
+        self.observation_space = env.observation_space[view]  # type: ignore[index]
+
+    def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        return observation[self.view]
+
+
+def _make_atari_base(split: AtariSplit, **kwargs: Any) -> gym.Env:
+    try:
+        import ale_py
+    except ImportError:
+        raise HoilError(f"{split.name} needs ale-py: pip install 'hoil[atari]'") from None
+    gym.register_envs(ale_py)
+    env = gym.make(split.env_id, **split.ale_kwargs, **kwargs)
+    env = gym.wrappers.AtariPreprocessing(
+        env, noop_max=split.noop_max, frame_skip=split.frame_skip,
+        screen_size=split.screen_size, terminal_on_life_loss=False, grayscale_obs=True,
+        scale_obs=False)
+    return gym.wrappers.FrameStackObservation(env, split.frame_stack)
+
+
+def make_paired_env(split: str | Split, env_id: str | None = None, **kwargs: Any) -> gym.Env:
+    """The env of ``split`` with observations ``{"expert": o_E, "learner": o_L}``.
+
+    Args:
+        split: a split, a split name (``"Hopper"``, ``"Hopper-v4"``) or a split file.
+        env_id: optional; if given it must equal the split's env id (a split
+            addresses one env version's observation layout).
+        kwargs: passed to ``gymnasium.make`` (e.g. ``render_mode``).
+    """
+    check_gymnasium_version()
+    split = load_split(split)
+    if env_id is not None and env_id != split.env_id:
+        raise EnvVersionError(f"split {split.name} addresses {split.env_id}, not {env_id}; "
+                              "use the split of that env version")
+    if isinstance(split, AtariSplit):
+        return AtariPairedViews(_make_atari_base(split, **kwargs))
+    return IndexPairedViews(gym.make(split.env_id, **kwargs), split)
+
+
+def make_view_env(split: str | Split, view: View = "learner", **kwargs: Any) -> gym.Env:
+    """One view of ``split``'s env: ``"expert"``, ``"learner"`` or ``"paired"`` (both)."""
+    env = make_paired_env(split, **kwargs)
+    return env if view == "paired" else SingleView(env, view)

@@ -1,0 +1,88 @@
+"""The built-in split files and name resolution.
+
+Names resolve as follows (case-insensitive):
+
+- ``"Hopper-v4"``: the built-in split of that exact name;
+- ``"Hopper"``: the built-in split of that family with the highest version
+  (v5 for MuJoCo: Gymnasium's maintained envs; v4 stays available);
+- a path to a JSON file (``my_splits.json``): the only split in that file, or
+  ``my_splits.json#Hopper-v5`` to pick one of several.
+
+A user's own split file therefore works wherever a split name does.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+from hoil.errors import SplitError
+from hoil.splits.model import Split, SplitFile, read_split_file
+
+
+def builtin_splits_dir() -> Path:
+    """The folder of the shipped split files.
+
+    A wheel installs ``observation_splits/`` as ``hoil/observation_splits/``
+    (``package-dir`` in pyproject.toml); a source checkout or an editable install
+    reads the top-level folder of the repository.
+    """
+    package = Path(__file__).resolve().parents[1]
+    for folder in (package / "observation_splits", package.parent / "observation_splits"):
+        if any(folder.glob("*.json")):
+            return folder
+    raise SplitError(f"{package}: no built-in split files found; reinstall hoil")
+
+
+@cache
+def builtin_split_files() -> tuple[SplitFile, ...]:
+    """Every split file shipped in ``observation_splits/``, parsed and validated."""
+    return tuple(read_split_file(p) for p in sorted(builtin_splits_dir().glob("*.json")))
+
+
+def list_splits() -> tuple[Split, ...]:
+    """All built-in splits, in file then file-order."""
+    return tuple(s for f in builtin_split_files() for s in f.splits)
+
+
+def _version(split: Split) -> int:
+    return int(split.name.rsplit("-v", 1)[1])
+
+
+def _from_file(spec: str) -> Split:
+    path, _, wanted = spec.partition("#")
+    split_file = read_split_file(path)
+    if wanted:
+        for split in split_file.splits:
+            if split.name.lower() == wanted.lower():
+                return split
+        names = ", ".join(s.name for s in split_file.splits)
+        raise SplitError(f"{path}: no split named {wanted!r} (it has: {names})")
+    if len(split_file.splits) > 1:
+        names = ", ".join(s.name for s in split_file.splits)
+        raise SplitError(f"{path}: holds {len(split_file.splits)} splits ({names}); "
+                         f"pick one with {path}#NAME")
+    return split_file.splits[0]
+
+
+def load_split(spec: str | Split) -> Split:
+    """Resolve a split name, family name or file path to a validated split.
+
+    Raises:
+        SplitError: unknown name, or any validation error of the file.
+    """
+    if not isinstance(spec, str):
+        return spec
+    if spec.partition("#")[0].endswith(".json") or Path(spec).is_file():
+        return _from_file(spec)
+    splits = list_splits()
+    key = spec.lower()
+    for split in splits:
+        if split.name.lower() == key:
+            return split
+    family = [s for s in splits if s.family.lower() == key]
+    if family:
+        return max(family, key=_version)
+    known = ", ".join(sorted({s.family for s in splits}))
+    raise SplitError(f"unknown split {spec!r}: not a file, and no built-in split of that name "
+                     f"(families: {known}; add -v4/-v5 for a version)")
