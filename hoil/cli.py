@@ -54,8 +54,10 @@ def _cmd_splits_list(args: argparse.Namespace) -> None:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for row in rows:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())
-    print("\nA bare family name (e.g. 'Hopper') means its highest version; a path to a "
-          "JSON split file works wherever a name does.")
+    print(
+        "\nA bare family name (e.g. 'Hopper') means its highest version; a path to a "
+        "JSON split file works wherever a name does."
+    )
 
 
 def _cmd_splits_show(args: argparse.Namespace) -> None:
@@ -65,11 +67,15 @@ def _cmd_splits_show(args: argparse.Namespace) -> None:
     split = load_split(args.name)
     print(f"{split.name}: {split.kind} split of {split.env_id}  (from {split.origin})")
     print(f"  source: {split.source}")
-    print(f"  gymnasium ids: {view_env_id(split.name, 'expert')}, "
-          f"{view_env_id(split.name, 'learner')}, {view_env_id(split.name, 'paired')}")
+    print(
+        f"  gymnasium ids: {view_env_id(split.name, 'expert')}, "
+        f"{view_env_id(split.name, 'learner')}, {view_env_id(split.name, 'paired')}"
+    )
     if isinstance(split, IndexSplit):
-        print(f"  observation size {split.observation_size}: expert view (O_E) "
-              f"{len(split.expert_indices)}, learner view (O_L) {len(split.learner_indices)}")
+        print(
+            f"  observation size {split.observation_size}: expert view (O_E) "
+            f"{len(split.expert_indices)}, learner view (O_L) {len(split.learner_indices)}"
+        )
         print(f"  O_E indices: {list(split.expert_indices)}")
         print(f"  O_L indices: {list(split.learner_indices)}")
         expert, learner = set(split.expert_indices), set(split.learner_indices)
@@ -79,11 +85,15 @@ def _cmd_splits_show(args: argparse.Namespace) -> None:
             meaning = split.feature_names[i] if split.feature_names else "(undocumented)"
             print(f"  {i:5d}  {view:7s}  {meaning}")
     else:
-        print(f"  O_E: {split.frame_stack} stacked grey {split.screen_size}x{split.screen_size} "
-              f"frames, shape {list(split.expert_shape)} uint8 (up to {split.noop_max} no-op "
-              f"starts, frame skip {split.frame_skip} with max-pooling)")
-        print(f"  O_L: the {split.ram_size}-byte RAM of the same step, shape "
-              f"{list(split.learner_shape)} uint8")
+        print(
+            f"  O_E: {split.frame_stack} stacked grey {split.screen_size}x{split.screen_size} "
+            f"frames, shape {list(split.expert_shape)} uint8 (up to {split.noop_max} no-op "
+            f"starts, frame skip {split.frame_skip} with max-pooling)"
+        )
+        print(
+            f"  O_L: the {split.ram_size}-byte RAM of the same step, shape "
+            f"{list(split.learner_shape)} uint8"
+        )
         print(f"  ALE settings: {json.dumps(split.ale_kwargs)}")
 
 
@@ -92,8 +102,13 @@ def _cmd_splits_export(args: argparse.Namespace) -> None:
     from hoil.splits.model import dumps_readable, write_split_file
 
     split = load_split(args.name)
-    exported = SplitFile(str(args.output or "-"), f"export-{split.name}",
-                         f"Split {split.name} exported by hoil", split.source, (split,))
+    exported = SplitFile(
+        str(args.output or "-"),
+        f"export-{split.name}",
+        f"Split {split.name} exported by hoil",
+        split.source,
+        (split,),
+    )
     if args.output is None:
         print(dumps_readable(exported.to_dict()))
     else:
@@ -110,8 +125,11 @@ def _cmd_splits_validate(args: argparse.Namespace) -> None:
         if args.check_env:
             make_paired_env(split).close()  # raises on an observation-size mismatch
         print(f"ok  {split.name}  ({split.kind}, {split.env_id})")
-    checked = "checked against the envs" if args.check_env else "schema only; --check-env " \
-        "also builds each env"
+    checked = (
+        "checked against the envs"
+        if args.check_env
+        else "schema only; --check-env also builds each env"
+    )
     print(f"{args.file}: {len(split_file.splits)} valid split(s), {checked}")
 
 
@@ -123,28 +141,41 @@ def _cmd_demo(args: argparse.Namespace) -> None:
     from hoil.oracle import Budget
 
     budget = Budget.parse(args.budget_ratio, args.max_queries)
-    config = DemoConfig(split=args.split, steps=args.steps, n_envs=args.n_envs,
-                        rollout_steps=args.rollout_steps, budget=budget, seed=args.seed)
+    config = DemoConfig(
+        split=args.split,
+        steps=args.steps,
+        n_envs=args.n_envs,
+        rollout_steps=args.rollout_steps,
+        budget=budget,
+        seed=args.seed,
+    )
     summary = run_demo(config)
     print(json.dumps(summary, indent=2))
-    print(f"queries used: {summary['oracle/queries_used']} of "
-          f"{summary['oracle/queries_allowed']} released after {summary['steps']} steps")
+    print(
+        f"queries used: {summary['oracle/queries_used']} of "
+        f"{summary['oracle/queries_allowed']} released after {summary['steps']} steps"
+    )
 
 
 # ------------------------------------------------------------------ parser
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _OneLineParser(prog="hoil", description="Heterogeneously Observable Imitation "
-                            "Learning: the expert and the learner see the world differently.")
+    parser = _OneLineParser(
+        prog="hoil",
+        description="Heterogeneously Observable Imitation "
+        "Learning: the expert and the learner see the world differently.",
+    )
     parser.add_argument("--version", action="version", version=_version())
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
 
     splits = commands.add_parser("splits", help="observation splits: list, show, export, validate")
-    split_commands = splits.add_subparsers(dest="splits_command", required=True,
-                                           parser_class=_OneLineParser)
+    split_commands = splits.add_subparsers(
+        dest="splits_command", required=True, parser_class=_OneLineParser
+    )
     split_commands.add_parser("list", help="list the built-in splits").set_defaults(
-        func=_cmd_splits_list)
+        func=_cmd_splits_list
+    )
     show = split_commands.add_parser("show", help="sizes, indices and meaning of each index")
     show.add_argument("name", help="split name (Hopper, Hopper-v4) or a split file")
     show.set_defaults(func=_cmd_splits_show)
@@ -154,19 +185,31 @@ def build_parser() -> argparse.ArgumentParser:
     export.set_defaults(func=_cmd_splits_export)
     validate = split_commands.add_parser("validate", help="check a split file")
     validate.add_argument("file", help="path to a split file")
-    validate.add_argument("--check-env", action="store_true",
-                          help="also build each env and compare its observation size")
+    validate.add_argument(
+        "--check-env",
+        action="store_true",
+        help="also build each env and compare its observation size",
+    )
     validate.set_defaults(func=_cmd_splits_validate)
 
-    demo = commands.add_parser("demo", help="a random learner in the two-view env, querying "
-                               "the oracle at random under the budget")
+    demo = commands.add_parser(
+        "demo",
+        help="a random learner in the two-view env, querying the oracle at random under the budget",
+    )
     demo.add_argument("--split", default="Hopper", help="split name or file (default: Hopper)")
     demo.add_argument("--steps", type=_positive_int, default=2048, help="learner env steps")
     demo.add_argument("--n-envs", type=_positive_int, default=2, help="parallel sub-envs")
-    demo.add_argument("--rollout-steps", type=_positive_int, default=256,
-                      help="steps per sub-env between query rounds")
-    demo.add_argument("--budget-ratio", default="0.25",
-                      help="queries allowed per learner env step (>= 0; 'inf' = unlimited)")
+    demo.add_argument(
+        "--rollout-steps",
+        type=_positive_int,
+        default=256,
+        help="steps per sub-env between query rounds",
+    )
+    demo.add_argument(
+        "--budget-ratio",
+        default="0.25",
+        help="queries allowed per learner env step (>= 0; 'inf' = unlimited)",
+    )
     demo.add_argument("--max-queries", default=None, help="absolute cap on the queries")
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(func=_cmd_demo)

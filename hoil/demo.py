@@ -9,7 +9,7 @@ GAIL-Rand does). It prints and returns the oracle's audit counts.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -32,7 +32,7 @@ class DemoConfig:
     """Parallel sub-envs."""
     rollout_steps: int = 256
     """Steps per sub-env between two query rounds."""
-    budget: Budget = Budget(0.25)
+    budget: Budget = field(default_factory=lambda: Budget(0.25))
     """The query budget."""
     seed: int = 0
     """Seed of the envs, the actions and the query choice."""
@@ -55,7 +55,7 @@ def run_demo(config: DemoConfig) -> dict[str, Any]:
             keys = [env.obs_keys]
             for _ in range(config.rollout_steps):
                 actions = np.stack([env.action_space.sample() for _ in range(env.num_envs)])
-                _, _, dones, infos = env.step(actions)
+                _, _, _, infos = env.step(actions)
                 steps += env.num_envs
                 keys.append(env.obs_keys)
                 for info in infos:

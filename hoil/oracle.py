@@ -218,7 +218,8 @@ class QueryOracle:
         if stale.any():
             raise UnknownSampleError(
                 f"sample key {int(keys[stale][0])} is no longer retained (the oracle keeps the "
-                f"last {self.retention} observations)")
+                f"last {self.retention} observations)"
+            )
         return slots
 
     def cost(self, keys: np.ndarray) -> int:
@@ -256,7 +257,8 @@ class QueryOracle:
             raise BudgetExceededError(
                 f"query of {new.size} new samples exceeds the budget: {self.remaining} left "
                 f"({self.used} used of {self.allowed} released after {self.steps} steps at "
-                f"ratio {self.budget.ratio})")
+                f"ratio {self.budget.ratio})"
+            )
         self.repeat_reveals += int(slots.size - new.size)
         self._slot_revealed[new] = True
         self.used += int(new.size)
@@ -268,10 +270,13 @@ class QueryOracle:
         """Everything needed to resume: counters, budget and the retained views."""
         state = {
             "budget_ratio": np.float64(self.budget.ratio),
-            "budget_max_queries": np.int64(-1 if self.budget.max_queries is None
-                                           else self.budget.max_queries),
-            "counters": np.array([self.next_key, self.steps, self.used, self.repeat_reveals,
-                                  self.refused], dtype=np.int64),
+            "budget_max_queries": np.int64(
+                -1 if self.budget.max_queries is None else self.budget.max_queries
+            ),
+            "counters": np.array(
+                [self.next_key, self.steps, self.used, self.repeat_reveals, self.refused],
+                dtype=np.int64,
+            ),
             "slot_key": self._slot_key,
             "slot_revealed": self._slot_revealed,
         }
@@ -284,8 +289,10 @@ class QueryOracle:
         cap = int(state["budget_max_queries"])
         saved = Budget(float(state["budget_ratio"]), None if cap < 0 else cap)
         if saved != self.budget:
-            raise BudgetError(f"checkpoint was made with budget {saved.to_dict()}, "
-                              f"this run has {self.budget.to_dict()}")
+            raise BudgetError(
+                f"checkpoint was made with budget {saved.to_dict()}, "
+                f"this run has {self.budget.to_dict()}"
+            )
         counters = [int(c) for c in state["counters"]]
         self.next_key, self.steps, self.used, self.repeat_reveals, self.refused = counters
         self._slot_key = np.array(state["slot_key"], dtype=np.int64)

@@ -21,8 +21,11 @@ import gymnasium as gym
 from hoil.envs.views import View, make_view_env
 from hoil.splits import list_splits
 
-_VIEW_SUFFIX: dict[View, str] = {"expert": "ExpertView", "learner": "LearnerView",
-                                 "paired": "Paired"}
+_VIEW_SUFFIX: dict[View, str] = {
+    "expert": "ExpertView",
+    "learner": "LearnerView",
+    "paired": "Paired",
+}
 
 
 def view_env_id(split_name: str, view: View) -> str:
@@ -42,6 +45,9 @@ def register_envs() -> None:
         for view in _VIEW_SUFFIX:
             env_id = view_env_id(split.name, view)
             if env_id not in gym.registry:
-                gym.register(env_id, entry_point=_entry_point,
-                             kwargs={"split": split.name, "view": view},
-                             disable_env_checker=True)
+                gym.register(
+                    env_id,
+                    entry_point=_entry_point,
+                    kwargs={"split": split.name, "view": view},
+                    disable_env_checker=True,
+                )

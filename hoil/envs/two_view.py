@@ -59,12 +59,15 @@ class TwoViewVecEnv(VecEnvWrapper):
         info_keys: info keys passed through to the learner (see module docstring).
     """
 
-    def __init__(self, venv: VecEnv, oracle: QueryOracle,
-                 info_keys: Iterable[str] = DEFAULT_INFO_KEYS) -> None:
+    def __init__(
+        self, venv: VecEnv, oracle: QueryOracle, info_keys: Iterable[str] = DEFAULT_INFO_KEYS
+    ) -> None:
         space = venv.observation_space
         if not isinstance(space, spaces.Dict) or set(space.spaces) != {EXPERT, LEARNER}:
-            raise HoilError("TwoViewVecEnv needs sub-envs with {'expert', 'learner'} "
-                            f"dict observations, got {space}")
+            raise HoilError(
+                "TwoViewVecEnv needs sub-envs with {'expert', 'learner'} "
+                f"dict observations, got {space}"
+            )
         super().__init__(venv, observation_space=space[LEARNER])
         self.expert_observation_space = space[EXPERT]
         self._oracle = oracle
@@ -93,7 +96,8 @@ class TwoViewVecEnv(VecEnvWrapper):
                 # reset observation that replaced it, so its key is the smaller.
                 info["terminal_observation"] = terminal[LEARNER]
                 info["terminal_observation_key"] = int(
-                    self._oracle._deposit(terminal[EXPERT][None])[0])
+                    self._oracle._deposit(terminal[EXPERT][None])[0]
+                )
             clean.append(info)
         self.obs_keys = self._oracle._deposit(obs[EXPERT])
         self._oracle._record_steps(self.num_envs)
@@ -104,8 +108,9 @@ class TwoViewVecEnv(VecEnvWrapper):
         return {k: v for k, v in info.items() if k in self._info_keys}
 
 
-def paired_env_factory(split: str | Split, seed: int | None, rank: int,
-                       **kwargs: Any) -> Callable[[], gym.Env]:
+def paired_env_factory(
+    split: str | Split, seed: int | None, rank: int, **kwargs: Any
+) -> Callable[[], gym.Env]:
     """A picklable thunk for one paired-view sub-env (Monitor inside: true returns)."""
     split = load_split(split)
 
@@ -118,9 +123,14 @@ def paired_env_factory(split: str | Split, seed: int | None, rank: int,
     return make
 
 
-def make_two_view_vec_env(split: str | Split, n_envs: int, oracle: QueryOracle,
-                          seed: int | None = 0, subprocess: bool = False,
-                          **kwargs: Any) -> TwoViewVecEnv:
+def make_two_view_vec_env(
+    split: str | Split,
+    n_envs: int,
+    oracle: QueryOracle,
+    seed: int | None = 0,
+    subprocess: bool = False,
+    **kwargs: Any,
+) -> TwoViewVecEnv:
     """``n_envs`` copies of ``split``'s env, learner view out, expert view to ``oracle``.
 
     Args:

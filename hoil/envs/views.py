@@ -47,15 +47,20 @@ class IndexPairedViews(gym.ObservationWrapper):
             raise SplitError(
                 f"{split.origin}: {split.name}: split expects observation_size "
                 f"{split.observation_size}, but {split.env_id} observes "
-                f"{getattr(space, 'shape', space)}")
+                f"{getattr(space, 'shape', space)}"
+            )
         self._expert = np.asarray(split.expert_indices, dtype=np.intp)
         self._learner = np.asarray(split.learner_indices, dtype=np.intp)
-        self.observation_space = spaces.Dict({
-            EXPERT: spaces.Box(space.low[self._expert], space.high[self._expert],
-                               dtype=space.dtype),
-            LEARNER: spaces.Box(space.low[self._learner], space.high[self._learner],
-                                dtype=space.dtype),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                EXPERT: spaces.Box(
+                    space.low[self._expert], space.high[self._expert], dtype=space.dtype
+                ),
+                LEARNER: spaces.Box(
+                    space.low[self._learner], space.high[self._learner], dtype=space.dtype
+                ),
+            }
+        )
 
     def observation(self, observation: np.ndarray) -> dict[str, np.ndarray]:
         return {EXPERT: observation[self._expert], LEARNER: observation[self._learner]}
@@ -72,10 +77,12 @@ class AtariPairedViews(gym.ObservationWrapper):
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
         self._ale = env.unwrapped.ale  # type: ignore[attr-defined]
-        self.observation_space = spaces.Dict({
-            EXPERT: env.observation_space,
-            LEARNER: spaces.Box(0, 255, (AtariSplit.ram_size,), dtype=np.uint8),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                EXPERT: env.observation_space,
+                LEARNER: spaces.Box(0, 255, (AtariSplit.ram_size,), dtype=np.uint8),
+            }
+        )
 
     def observation(self, observation: np.ndarray) -> dict[str, np.ndarray]:
         return {EXPERT: np.asarray(observation), LEARNER: self._ale.getRAM().copy()}
@@ -103,9 +110,14 @@ def _make_atari_base(split: AtariSplit, **kwargs: Any) -> gym.Env:
     gym.register_envs(ale_py)
     env = gym.make(split.env_id, **split.ale_kwargs, **kwargs)
     env = gym.wrappers.AtariPreprocessing(
-        env, noop_max=split.noop_max, frame_skip=split.frame_skip,
-        screen_size=split.screen_size, terminal_on_life_loss=False, grayscale_obs=True,
-        scale_obs=False)
+        env,
+        noop_max=split.noop_max,
+        frame_skip=split.frame_skip,
+        screen_size=split.screen_size,
+        terminal_on_life_loss=False,
+        grayscale_obs=True,
+        scale_obs=False,
+    )
     return gym.wrappers.FrameStackObservation(env, split.frame_stack)
 
 
@@ -121,8 +133,10 @@ def make_paired_env(split: str | Split, env_id: str | None = None, **kwargs: Any
     check_gymnasium_version()
     split = load_split(split)
     if env_id is not None and env_id != split.env_id:
-        raise EnvVersionError(f"split {split.name} addresses {split.env_id}, not {env_id}; "
-                              "use the split of that env version")
+        raise EnvVersionError(
+            f"split {split.name} addresses {split.env_id}, not {env_id}; "
+            "use the split of that env version"
+        )
     if isinstance(split, AtariSplit):
         return AtariPairedViews(_make_atari_base(split, **kwargs))
     return IndexPairedViews(gym.make(split.env_id, **kwargs), split)

@@ -265,8 +265,16 @@ def _parse_name(value: Any, where: _Where, field: str) -> str:
 
 
 def _parse_index_split(raw: dict[str, Any], where: _Where, field: str, src: str) -> IndexSplit:
-    allowed = {"name", "kind", "env_id", "observation_size", "expert_indices",
-               "learner_indices", "feature_names", "source"}
+    allowed = {
+        "name",
+        "kind",
+        "env_id",
+        "observation_size",
+        "expert_indices",
+        "learner_indices",
+        "feature_names",
+        "source",
+    }
     _check_keys(raw, allowed, where, field)
     name = _parse_name(_require(raw, "name", where, field), where, f"{field}.name")
     env_id = _as_str(_require(raw, "env_id", where, field), where, f"{field}.env_id")
@@ -298,13 +306,18 @@ def _parse_index_split(raw: dict[str, Any], where: _Where, field: str, src: str)
 
 
 def _parse_atari_split(raw: dict[str, Any], where: _Where, field: str, src: str) -> AtariSplit:
-    _check_keys(raw, {"name", "kind", "env_id", "ale", "expert_view", "learner_view", "source"},
-                where, field)
+    _check_keys(
+        raw,
+        {"name", "kind", "env_id", "ale", "expert_view", "learner_view", "source"},
+        where,
+        field,
+    )
     name = _parse_name(_require(raw, "name", where, field), where, f"{field}.name")
     env_id = _as_str(_require(raw, "env_id", where, field), where, f"{field}.env_id")
     ale = _as_object(_require(raw, "ale", where, field), where, f"{field}.ale")
-    _check_keys(ale, {"frameskip", "repeat_action_probability", "full_action_space"},
-                where, f"{field}.ale")
+    _check_keys(
+        ale, {"frameskip", "repeat_action_probability", "full_action_space"}, where, f"{field}.ale"
+    )
     if ale.get("frameskip", 1) != 1:
         raise where.fail(f"{field}.ale.frameskip", "must be 1: the preprocessing does the skip")
     sticky = ale.get("repeat_action_probability", 0.0)
@@ -314,12 +327,28 @@ def _parse_atari_split(raw: dict[str, Any], where: _Where, field: str, src: str)
         raise where.fail(f"{field}.ale.full_action_space", "expected true or false")
     view = _as_object(_require(raw, "expert_view", where, field), where, f"{field}.expert_view")
     vf = f"{field}.expert_view"
-    _check_keys(view, {"type", "noop_max", "frame_skip", "screen_size", "frame_stack",
-                       "grayscale", "max_pool_last_two_frames", "shape", "dtype"}, where, vf)
+    _check_keys(
+        view,
+        {
+            "type",
+            "noop_max",
+            "frame_skip",
+            "screen_size",
+            "frame_stack",
+            "grayscale",
+            "max_pool_last_two_frames",
+            "shape",
+            "dtype",
+        },
+        where,
+        vf,
+    )
     if view.get("type") != "frames":
         raise where.fail(f"{vf}.type", "expected 'frames'")
-    if view.get("grayscale", True) is not True or view.get("max_pool_last_two_frames", True) \
-            is not True:
+    if (
+        view.get("grayscale", True) is not True
+        or view.get("max_pool_last_two_frames", True) is not True
+    ):
         raise where.fail(vf, "only grey, max-pooled frames are supported")
     noop = _as_int(view.get("noop_max", 30), where, f"{vf}.noop_max", 0)
     skip = _as_int(view.get("frame_skip", 4), where, f"{vf}.frame_skip", 1)
@@ -347,8 +376,12 @@ def parse_split_file(data: Any, origin: str) -> SplitFile:
     """
     where = _Where(origin)
     root = _as_object(data, where, "<root>")
-    _check_keys(root, {"format", "format_version", "suite", "description", "source", "splits"},
-                where, "<root>")
+    _check_keys(
+        root,
+        {"format", "format_version", "suite", "description", "source", "splits"},
+        where,
+        "<root>",
+    )
     if _require(root, "format", where, "<root>") != FORMAT_NAME:
         raise where.fail("format", f"expected {FORMAT_NAME!r}")
     version = _as_int(_require(root, "format_version", where, "<root>"), where, "format_version")
@@ -391,8 +424,9 @@ def read_split_file(path: str | Path) -> SplitFile:
     try:
         data = json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as err:
-        raise SplitError(f"{path}: malformed JSON at line {err.lineno} column {err.colno}: "
-                         f"{err.msg}") from None
+        raise SplitError(
+            f"{path}: malformed JSON at line {err.lineno} column {err.colno}: {err.msg}"
+        ) from None
     except ValueError as err:
         raise SplitError(f"{path}: malformed JSON: {err}") from None
     return parse_split_file(data, str(path))
@@ -420,4 +454,3 @@ def dumps_readable(value: Any, indent: str = "") -> str:
         items = [inner + dumps_readable(v, inner) for v in value]
         return "[\n" + ",\n".join(items) + "\n" + indent + "]"
     return json.dumps(value)
-

@@ -60,8 +60,9 @@ def _from_file(spec: str) -> Split:
         raise SplitError(f"{path}: no split named {wanted!r} (it has: {names})")
     if len(split_file.splits) > 1:
         names = ", ".join(s.name for s in split_file.splits)
-        raise SplitError(f"{path}: holds {len(split_file.splits)} splits ({names}); "
-                         f"pick one with {path}#NAME")
+        raise SplitError(
+            f"{path}: holds {len(split_file.splits)} splits ({names}); pick one with {path}#NAME"
+        )
     return split_file.splits[0]
 
 
@@ -84,5 +85,7 @@ def load_split(spec: str | Split) -> Split:
     if family:
         return max(family, key=_version)
     known = ", ".join(sorted({s.family for s in splits}))
-    raise SplitError(f"unknown split {spec!r}: not a file, and no built-in split of that name "
-                     f"(families: {known}; add -v4/-v5 for a version)")
+    raise SplitError(
+        f"unknown split {spec!r}: not a file, and no built-in split of that name "
+        f"(families: {known}; add -v4/-v5 for a version)"
+    )
