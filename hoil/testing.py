@@ -1,0 +1,109 @@
+"""Envs for testing that the expert view never leaks to the learner.
+
+They live in the package (not in ``tests/``) so that ``SubprocVecEnv`` workers
+can import them: ``gymnasium.make("hoil.testing:hoil-testing/SentinelHopper-v5")``
+imports this module in the worker, which registers the ids.
+
+- ``hoil-testing/SentinelHopper-v5``: Hopper-v5 whose expert-view indices (of the
+  Hopper-v5 split) always hold :data:`SENTINEL`, and which also reports the
+  expert view in its info dict, as a careless env might. A learner-side object
+  that contains :data:`SENTINEL` is a leak.
+- ``hoil-testing/Counter-v0``: a cheap env whose observation encodes the step:
+  ``obs = [t, 1000 + t, 2000 + t, 3000 + t]``; episodes last ``length`` steps.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from hoil.splits import IndexSplit, load_split
+
+SENTINEL = -987654.25  # exactly representable in float32 and float64
+
+
+class SentinelExpertView(gym.Wrapper):
+    """Overwrite the expert indices with :data:`SENTINEL`, in the obs and in the info."""
+
+    def __init__(self, env: gym.Env, expert_indices: tuple[int, ...]) -> None:
+        super().__init__(env)
+        self._expert = np.asarray(expert_indices, dtype=np.intp)
+        space = env.observation_space
+        low, high = space.low.copy(), space.high.copy()  # type: ignore[union-attr]
+        low[self._expert] = high[self._expert] = SENTINEL
+        self.observation_space = spaces.Box(low, high, dtype=space.dtype)  # type: ignore[arg-type]
+
+    def _mark(self, obs: np.ndarray, info: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
+        obs = obs.copy()
+        obs[self._expert] = SENTINEL
+        info = {**info, "expert_view": obs[self._expert].copy(), "nested": {"x": SENTINEL}}
+        return obs, info
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        return self._mark(*self.env.reset(**kwargs))
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        obs, info = self._mark(obs, info)
+        return obs, reward, terminated, truncated, info
+
+
+def make_sentinel_hopper() -> gym.Env:
+    split = load_split("Hopper-v5")
+    assert isinstance(split, IndexSplit)
+    return SentinelExpertView(gym.make("Hopper-v5", max_episode_steps=50), split.expert_indices)
+
+
+def sentinel_hopper_split() -> IndexSplit:
+    """The Hopper-v5 split, pointed at the sentinel env."""
+    split = load_split("Hopper-v5")
+    assert isinstance(split, IndexSplit)
+    return IndexSplit(
+        "SentinelHopper-v5",
+        "hoil.testing:hoil-testing/SentinelHopper-v5",
+        split.observation_size,
+        split.expert_indices,
+        split.learner_indices,
+    )
+
+
+class CounterEnv(gym.Env):
+    """``obs_t = [t, 1000 + t, 2000 + t, 3000 + t]`` (float64); reward ``t``; ends at ``length``."""
+
+    def __init__(self, length: int = 7) -> None:
+        self.length = length
+        self.observation_space = spaces.Box(-np.inf, np.inf, (4,), dtype=np.float64)
+        self.action_space = spaces.Discrete(2)
+        self._t = 0
+
+    def _obs(self) -> np.ndarray:
+        return self._t + np.array([0.0, 1000.0, 2000.0, 3000.0])
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self._t = 0
+        return self._obs(), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self._t += 1
+        return self._obs(), float(self._t), self._t >= self.length, False, {}
+
+
+def counter_split() -> IndexSplit:
+    """Expert view = indices 0, 2 (``[t, 2000 + t]``); learner view = 1, 3."""
+    return IndexSplit("Counter-v0", "hoil.testing:hoil-testing/Counter-v0", 4, (0, 2), (1, 3))
+
+
+def register_testing_envs() -> None:
+    for env_id, entry in (
+        ("hoil-testing/SentinelHopper-v5", make_sentinel_hopper),
+        ("hoil-testing/Counter-v0", CounterEnv),
+    ):
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point=entry, disable_env_checker=True)
+
+
+register_testing_envs()

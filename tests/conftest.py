@@ -1,0 +1,32 @@
+"""Shared fixtures: quiet gymnasium's v4 deprecation notices, locate the seed docs."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def seeds_dir() -> Path | None:
+    """The project's source documents (``shared/seeds``) if this checkout has them beside it."""
+    candidates = [os.environ.get("HOIL_SEEDS_DIR"), REPO.parent / "shared" / "seeds"]
+    for candidate in candidates:
+        if candidate and (Path(candidate) / "001_08848297b7b38a98.txt").is_file():
+            return Path(candidate)
+    return None
+
+
+@pytest.fixture
+def write_json(tmp_path):
+    """Write an object (or raw text) as a JSON file in a temporary folder; return its path."""
+    import json
+
+    def write(content, name: str = "split.json") -> Path:
+        path = tmp_path / name
+        path.write_text(content if isinstance(content, str) else json.dumps(content))
+        return path
+
+    return write
