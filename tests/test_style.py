@@ -17,3 +17,14 @@ def test_ruff_is_clean(args):
         pytest.fail("ruff is not installed: pip install -e '.[test]'")
     result = subprocess.run([ruff, *args], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_readme_python_examples_run():
+    """Every ```python block of the README runs as written."""
+    import re
+
+    text = (REPO / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL)
+    assert blocks, "the README has no python example"
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), {})
