@@ -162,6 +162,21 @@ def test_sentinel_expert_views_never_reach_the_learner(subprocess):
     env.close()
 
 
+def test_inner_buffers_are_not_forwarded():
+    env = make_two_view_vec_env(counter_split(), 2, QueryOracle(Budget(0.1)))
+    env.reset()
+    for name in ("buf_obs", "envs"):
+        with pytest.raises(AttributeError, match="holds expert views"):
+            getattr(env, name)
+    assert env.num_envs == 2 and env.get_attr("length") == [7, 7]  # the rest still forwards
+
+
+def test_gymnasium_major_version_is_checked(monkeypatch):
+    monkeypatch.setattr(gym, "__version__", "0.29.1")
+    with pytest.raises(EnvVersionError, match=r"needs gymnasium 1\.x, found 0\.29\.1"):
+        make_paired_env("Hopper")
+
+
 def test_the_sentinel_check_itself_detects_a_leak():
     assert _contains_sentinel([{"a": {"b": np.array([1.0, SENTINEL])}}]) == ["[0].a.b"]
 

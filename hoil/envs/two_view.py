@@ -49,6 +49,11 @@ from hoil.splits import Split, load_split
 #: Info keys that reach the learner. Everything else a sub-env reports is dropped.
 DEFAULT_INFO_KEYS = frozenset({"episode", "TimeLimit.truncated", "terminal_observation"})
 
+#: Attributes of the inner VecEnv that hold paired (expert + learner) observations.
+#: ``VecEnvWrapper`` forwards unknown attribute lookups to the inner VecEnv; these
+#: are not forwarded, so ``env.buf_obs`` cannot hand the learner an expert view.
+_HIDDEN_ATTRIBUTES = frozenset({"buf_obs", "envs", "remotes", "work_remotes", "processes"})
+
 
 class TwoViewVecEnv(VecEnvWrapper):
     """A VecEnv in the learner view whose expert views only the oracle holds.
@@ -73,6 +78,13 @@ class TwoViewVecEnv(VecEnvWrapper):
         self._oracle = oracle
         self._info_keys = frozenset(info_keys)
         self.obs_keys = np.full(self.num_envs, -1, dtype=np.int64)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in _HIDDEN_ATTRIBUTES:
+            raise AttributeError(
+                f"TwoViewVecEnv hides {name!r}: it holds expert views; use env.oracle.reveal(keys)"
+            )
+        return super().__getattr__(name)
 
     @property
     def oracle(self) -> QueryOracle:
