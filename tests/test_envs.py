@@ -101,6 +101,33 @@ def test_env_id_must_match_the_split_version():
         make_paired_env("Hopper-v4", env_id="Hopper-v5")
 
 
+def test_an_unknown_env_version_is_one_clear_error():
+    split = load_split("Hopper-v5")
+    future = IndexSplit(
+        "Hopper-v9",
+        "Hopper-v9",
+        11,
+        split.expert_indices,
+        split.learner_indices,
+        origin="mine.json",
+    )
+    with pytest.raises(EnvVersionError, match=r"mine\.json: Hopper-v9: cannot make Hopper-v9"):
+        make_paired_env(future)
+
+
+def test_atari_under_subprocesses_gives_ram_and_hides_frames():
+    oracle = QueryOracle(Budget(0.5))
+    env = make_two_view_vec_env("Qbert", 2, oracle, seed=0, subprocess=True)
+    obs = env.reset()
+    for _ in range(6):
+        obs, _, _, infos = env.step(np.array([1, 2]))
+    assert obs.shape == (2, 128) and obs.dtype == np.uint8
+    assert all(not isinstance(v, np.ndarray) or v.size <= 128 for i in infos for v in i.values())
+    frames = oracle.reveal(env.obs_keys)
+    assert frames.shape == (2, 4, 84, 84) and frames.dtype == np.uint8 and frames.any()
+    env.close()
+
+
 def test_single_view_env_needs_a_known_view():
     with pytest.raises(Exception, match="view must be"):
         make_view_env("Hopper", view="both")

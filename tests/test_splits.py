@@ -274,6 +274,11 @@ def test_valid_file_parses():
         (lambda s: s.__setitem__("kind", "pixels"), r"kind: expected 'indices' or 'atari'"),
         (lambda s: s.__setitem__("name", "Hopper"), r"name: name 'Hopper' must look like"),
         (lambda s: s.__setitem__("expert_idx", [1]), r"unknown field 'expert_idx'"),
+        (
+            lambda s: s.__setitem__("env_id", "Hopper-v4"),
+            r"env_id: split 'Hopper-v5' is for "
+            r"version v5, but env_id 'Hopper-v4' is v4",
+        ),
         (lambda s: s.__setitem__("feature_names", ["a"]), r"feature_names: expected a list of 11"),
     ],
 )

@@ -137,9 +137,15 @@ def make_paired_env(split: str | Split, env_id: str | None = None, **kwargs: Any
             f"split {split.name} addresses {split.env_id}, not {env_id}; "
             "use the split of that env version"
         )
-    if isinstance(split, AtariSplit):
-        return AtariPairedViews(_make_atari_base(split, **kwargs))
-    return IndexPairedViews(gym.make(split.env_id, **kwargs), split)
+    try:
+        if isinstance(split, AtariSplit):
+            return AtariPairedViews(_make_atari_base(split, **kwargs))
+        return IndexPairedViews(gym.make(split.env_id, **kwargs), split)
+    except gym.error.Error as err:  # unknown id or version, missing dependency
+        message = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise EnvVersionError(
+            f"{split.origin}: {split.name}: cannot make {split.env_id}: {message}"
+        ) from None
 
 
 def make_view_env(split: str | Split, view: View = "learner", **kwargs: Any) -> gym.Env:

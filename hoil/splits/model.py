@@ -264,6 +264,18 @@ def _parse_name(value: Any, where: _Where, field: str) -> str:
     return name
 
 
+def _check_version(name: str, env_id: str, where: _Where, field: str) -> None:
+    """The name's ``-vN`` must be the env id's: a split addresses one env version."""
+    env_version = re.search(r"-v(\d+)$", env_id)
+    name_version = name.rsplit("-v", 1)[1]
+    if env_version and env_version.group(1) != name_version:
+        raise where.fail(
+            f"{field}.env_id",
+            f"split {name!r} is for version v{name_version}, "
+            f"but env_id {env_id!r} is v{env_version.group(1)}",
+        )
+
+
 def _parse_index_split(raw: dict[str, Any], where: _Where, field: str, src: str) -> IndexSplit:
     allowed = {
         "name",
@@ -278,6 +290,7 @@ def _parse_index_split(raw: dict[str, Any], where: _Where, field: str, src: str)
     _check_keys(raw, allowed, where, field)
     name = _parse_name(_require(raw, "name", where, field), where, f"{field}.name")
     env_id = _as_str(_require(raw, "env_id", where, field), where, f"{field}.env_id")
+    _check_version(name, env_id, where, field)
     size = _as_int(
         _require(raw, "observation_size", where, field), where, f"{field}.observation_size", 1
     )
@@ -314,6 +327,7 @@ def _parse_atari_split(raw: dict[str, Any], where: _Where, field: str, src: str)
     )
     name = _parse_name(_require(raw, "name", where, field), where, f"{field}.name")
     env_id = _as_str(_require(raw, "env_id", where, field), where, f"{field}.env_id")
+    _check_version(name, env_id, where, field)
     ale = _as_object(_require(raw, "ale", where, field), where, f"{field}.ale")
     _check_keys(
         ale, {"frameskip", "repeat_action_probability", "full_action_space"}, where, f"{field}.ale"
