@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 import hoil.envs  # noqa: F401  (registers the hoil/ ids)
 from hoil.envs import make_paired_env, make_two_view_vec_env, make_view_env, view_env_id
-from hoil.errors import BudgetExceededError, EnvVersionError, SplitError
+from hoil.errors import BudgetExceededError, EnvVersionError, HoilError, SplitError
 from hoil.oracle import Budget, QueryOracle
 from hoil.splits import IndexSplit, load_split
 from hoil.testing import SENTINEL, counter_split, sentinel_hopper_split
@@ -189,13 +191,44 @@ def test_sentinel_expert_views_never_reach_the_learner(subprocess):
     env.close()
 
 
-def test_inner_buffers_are_not_forwarded():
-    env = make_two_view_vec_env(counter_split(), 2, QueryOracle(Budget(0.1)))
-    env.reset()
-    for name in ("buf_obs", "envs"):
-        with pytest.raises(AttributeError, match="holds expert views"):
-            getattr(env, name)
-    assert env.num_envs == 2 and env.get_attr("length") == [7, 7]  # the rest still forwards
+@pytest.mark.filterwarnings("ignore:The environment is already wrapped with a `Monitor`")
+@pytest.mark.parametrize("subprocess", [False, True])
+def test_no_door_to_the_inner_envs(subprocess):
+    """Attribute forwarding, sub-env methods and rendering cannot reach expert views,
+    also through SB3 wrappers stacked on top."""
+    env = make_two_view_vec_env(
+        sentinel_hopper_split(), 2, QueryOracle(Budget(0.1)), subprocess=subprocess
+    )
+    outer = VecNormalize(VecMonitor(env))
+    outer.reset()
+    for wrapped in (env, outer, outer.venv):
+        for name in ("buf_obs", "envs", "remotes", "processes"):
+            with pytest.raises(AttributeError):
+                getattr(wrapped, name)
+    assert not hasattr(env, "venv")  # the wrapper chain ends at the learner's env
+    assert env.unwrapped is env and outer.unwrapped is env and outer.venv.venv is env
+    with pytest.raises(HoilError, match="does not call sub-env methods"):
+        outer.env_method("step", np.zeros(3))
+    with pytest.raises(HoilError, match="does not expose sub-env attribute 'env'"):
+        env.get_attr("env")
+    with pytest.raises(HoilError, match="does not let sub-env attributes be set"):
+        env.set_attr("x", 1)
+    with pytest.raises(HoilError, match="does not render"):
+        env.get_images()
+    assert env.get_attr("render_mode") == [None, None] and env.num_envs == 2
+    assert env.env_is_wrapped(Monitor) == [True, True]
+    env.close()
+
+
+def test_sb3_wrappers_and_seeding_work_on_top():
+    a = make_two_view_vec_env("Hopper", 2, QueryOracle(Budget(0.1)), seed=4)
+    b = make_two_view_vec_env("Hopper", 2, QueryOracle(Budget(0.1)), seed=4)
+    np.testing.assert_array_equal(a.reset(), b.reset())
+    a.seed(9)
+    assert not np.array_equal(a.reset(), b.reset())
+    normalized = VecNormalize(a)
+    obs, *_ = normalized.step(np.zeros((2, 3)))
+    assert obs.shape == (2, 5)
 
 
 def test_gymnasium_major_version_is_checked(monkeypatch):

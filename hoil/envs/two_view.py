@@ -31,7 +31,7 @@ Example::
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -39,7 +39,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
-from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from hoil.envs.views import EXPERT, LEARNER, make_paired_env
 from hoil.errors import HoilError
@@ -49,14 +49,20 @@ from hoil.splits import Split, load_split
 #: Info keys that reach the learner. Everything else a sub-env reports is dropped.
 DEFAULT_INFO_KEYS = frozenset({"episode", "TimeLimit.truncated", "terminal_observation"})
 
-#: Attributes of the inner VecEnv that hold paired (expert + learner) observations.
-#: ``VecEnvWrapper`` forwards unknown attribute lookups to the inner VecEnv; these
-#: are not forwarded, so ``env.buf_obs`` cannot hand the learner an expert view.
-_HIDDEN_ATTRIBUTES = frozenset({"buf_obs", "envs", "remotes", "work_remotes", "processes"})
+#: Sub-env attributes the learner may read with ``get_attr``: none holds an observation.
+READABLE_ATTRIBUTES = frozenset({"render_mode", "spec", "metadata", "action_space"})
 
 
-class TwoViewVecEnv(VecEnvWrapper):
+class TwoViewVecEnv(VecEnv):
     """A VecEnv in the learner view whose expert views only the oracle holds.
+
+    It is a plain ``VecEnv``, not a ``VecEnvWrapper``, on purpose: a wrapper
+    forwards attribute lookups (``env.buf_obs``, ``env.venv``, ``env.unwrapped``)
+    to the paired VecEnv inside, whose buffers hold expert views. Here the paired
+    VecEnv is private, ``get_attr`` reads only :data:`READABLE_ATTRIBUTES`, and
+    ``env_method``, ``set_attr`` and rendering (pixels *are* the Atari expert
+    view) are refused. SB3 wrappers (``VecNormalize``, ``VecMonitor``) stack on
+    top as usual.
 
     Args:
         venv: a VecEnv whose observation space is ``Dict(expert=..., learner=...)``.
@@ -73,32 +79,38 @@ class TwoViewVecEnv(VecEnvWrapper):
                 "TwoViewVecEnv needs sub-envs with {'expert', 'learner'} "
                 f"dict observations, got {space}"
             )
-        super().__init__(venv, observation_space=space[LEARNER])
-        self.expert_observation_space = space[EXPERT]
+        self._paired = venv
         self._oracle = oracle
         self._info_keys = frozenset(info_keys)
+        self.expert_observation_space = space[EXPERT]
+        super().__init__(venv.num_envs, space[LEARNER], venv.action_space)
         self.obs_keys = np.full(self.num_envs, -1, dtype=np.int64)
-
-    def __getattr__(self, name: str) -> Any:
-        if name in _HIDDEN_ATTRIBUTES:
-            raise AttributeError(
-                f"TwoViewVecEnv hides {name!r}: it holds expert views; use env.oracle.reveal(keys)"
-            )
-        return super().__getattr__(name)
 
     @property
     def oracle(self) -> QueryOracle:
         """The query oracle: the learner's only access to expert views."""
         return self._oracle
 
+    # ------------------------------------------------------------ stepping
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seeds for the sub-envs' next reset (``seed + i`` for sub-env ``i``)."""
+        return self._paired.seed(seed)
+
+    def set_options(self, options: list[dict] | dict | None = None) -> None:
+        self._paired.set_options(options)
+
     def reset(self) -> np.ndarray:
-        obs = self.venv.reset()
-        self.reset_infos = [self._clean(info) for info in self.venv.reset_infos]
+        obs = self._paired.reset()
+        self.reset_infos = [self._clean(info) for info in self._paired.reset_infos]
         self.obs_keys = self._oracle._deposit(obs[EXPERT])
         return obs[LEARNER]
 
+    def step_async(self, actions: np.ndarray) -> None:
+        self._paired.step_async(actions)
+
     def step_wait(self) -> VecEnvStepReturn:
-        obs, rewards, dones, infos = self.venv.step_wait()
+        obs, rewards, dones, infos = self._paired.step_wait()
         clean = []
         for info in infos:
             terminal = info.get("terminal_observation")
@@ -113,11 +125,41 @@ class TwoViewVecEnv(VecEnvWrapper):
             clean.append(info)
         self.obs_keys = self._oracle._deposit(obs[EXPERT])
         self._oracle._record_steps(self.num_envs)
-        self.reset_infos = [self._clean(info) for info in self.venv.reset_infos]
+        self.reset_infos = [self._clean(info) for info in self._paired.reset_infos]
         return obs[LEARNER], rewards, dones, clean
 
     def _clean(self, info: dict[str, Any]) -> dict[str, Any]:
         return {k: v for k, v in info.items() if k in self._info_keys}
+
+    def close(self) -> None:
+        self._paired.close()
+
+    # ------------------------------------------- what the learner may not reach
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        if attr_name not in READABLE_ATTRIBUTES:
+            raise HoilError(
+                f"the learner's env does not expose sub-env attribute {attr_name!r} "
+                f"(readable: {sorted(READABLE_ATTRIBUTES)}): sub-envs hold expert views"
+            )
+        return self._paired.get_attr(attr_name, indices)
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise HoilError("the learner's env does not let sub-env attributes be set")
+
+    def env_method(
+        self, method_name: str, *args: Any, indices: VecEnvIndices = None, **kwargs: Any
+    ) -> list[Any]:
+        raise HoilError(
+            f"the learner's env does not call sub-env methods ({method_name!r}): "
+            "they can step the env behind the oracle's back or return expert views"
+        )
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return self._paired.env_is_wrapped(wrapper_class, indices)
+
+    def get_images(self) -> list[np.ndarray | None]:
+        raise HoilError("the learner's env does not render: frames are the expert's view")
 
 
 def paired_env_factory(
