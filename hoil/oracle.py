@@ -64,14 +64,22 @@ class Budget:
 
     def __post_init__(self) -> None:
         ratio = self.ratio
-        if isinstance(ratio, bool) or not isinstance(ratio, int | float) or math.isnan(ratio):
+        if isinstance(ratio, bool) or not isinstance(ratio, int | float):
+            raise BudgetError(f"budget ratio must be a number, got {ratio!r}")
+        try:
+            ratio = float(ratio)
+        except OverflowError:
+            raise BudgetError(
+                f"budget ratio {ratio} is too large; use 'inf' for unlimited"
+            ) from None
+        if math.isnan(ratio):
             raise BudgetError(f"budget ratio must be a number, got {ratio!r}")
         if ratio < 0:
             raise BudgetError(f"budget ratio must be >= 0, got {ratio}")
         cap = self.max_queries
         if cap is not None and (isinstance(cap, bool) or not isinstance(cap, int) or cap < 0):
             raise BudgetError(f"max_queries must be a non-negative integer, got {cap!r}")
-        object.__setattr__(self, "ratio", float(ratio))
+        object.__setattr__(self, "ratio", ratio)
 
     @classmethod
     def parse(cls, ratio: str | float, max_queries: str | int | None = None) -> Budget:
@@ -124,7 +132,9 @@ class QueryOracle:
     """
 
     def __init__(self, budget: Budget, retention: int | None = None) -> None:
-        if retention is not None and (isinstance(retention, bool) or retention < 1):
+        if retention is not None and (
+            isinstance(retention, bool) or not isinstance(retention, int) or retention < 1
+        ):
             raise BudgetError(f"retention must be a positive integer, got {retention!r}")
         self.budget = budget
         self._retention_request = retention
@@ -206,8 +216,11 @@ class QueryOracle:
 
     def _slots(self, keys: np.ndarray) -> np.ndarray:
         keys = np.asarray(keys)
+        if keys.size == 0 and keys.ndim == 1:
+            keys = keys.astype(np.int64)  # [] is float64 to numpy
         if keys.ndim != 1 or not np.issubdtype(keys.dtype, np.integer):
             raise UnknownSampleError(f"sample keys must be a 1-D integer array, got {keys!r}")
+        keys = keys.astype(np.int64)  # small integer dtypes would overflow in key % retention
         if keys.size and (keys.min() < 0 or keys.max() >= self.next_key):
             bad = keys[(keys < 0) | (keys >= self.next_key)][0]
             raise UnknownSampleError(f"sample key {int(bad)} was never issued by this oracle")
@@ -267,8 +280,10 @@ class QueryOracle:
     # ------------------------------------------------------------- checkpointing
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        """Everything needed to resume: counters, budget and the retained views."""
+        """Everything needed to resume: counters, budget and the retained views (copies)."""
         state = {
+            # -1: not chosen yet (the default is picked at the first deposit)
+            "retention": np.int64(self.retention or -1),
             "budget_ratio": np.float64(self.budget.ratio),
             "budget_max_queries": np.int64(
                 -1 if self.budget.max_queries is None else self.budget.max_queries
@@ -277,11 +292,11 @@ class QueryOracle:
                 [self.next_key, self.steps, self.used, self.repeat_reveals, self.refused],
                 dtype=np.int64,
             ),
-            "slot_key": self._slot_key,
-            "slot_revealed": self._slot_revealed,
+            "slot_key": self._slot_key.copy(),
+            "slot_revealed": self._slot_revealed.copy(),
         }
         if self._views is not None:
-            state["views"] = self._views
+            state["views"] = self._views.copy()
         return state
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
@@ -293,11 +308,19 @@ class QueryOracle:
                 f"checkpoint was made with budget {saved.to_dict()}, "
                 f"this run has {self.budget.to_dict()}"
             )
+        retention = int(state["retention"])
+        slot_key = np.array(state["slot_key"], dtype=np.int64)
+        slot_revealed = np.array(state["slot_revealed"], dtype=bool)
+        views = np.array(state["views"]) if "views" in state else None
         counters = [int(c) for c in state["counters"]]
+        sizes = {slot_key.shape[0], slot_revealed.shape[0]} | (
+            set() if views is None else {views.shape[0]}
+        )
+        if len(counters) != 5 or (views is not None and sizes != {retention}):
+            raise BudgetError("oracle checkpoint is inconsistent (retention and buffers differ)")
+        self._retention_request = None if retention < 1 else retention
         self.next_key, self.steps, self.used, self.repeat_reveals, self.refused = counters
-        self._slot_key = np.array(state["slot_key"], dtype=np.int64)
-        self._slot_revealed = np.array(state["slot_revealed"], dtype=bool)
-        self._views = np.array(state["views"]) if "views" in state else None
+        self._slot_key, self._slot_revealed, self._views = slot_key, slot_revealed, views
 
     def save(self, path: str | Path) -> None:
         """Write :meth:`state_dict` to ``path`` (``.npz``) atomically."""

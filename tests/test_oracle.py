@@ -123,6 +123,44 @@ def test_unlimited_budget_never_refuses():
     assert len(oracle.reveal(keys)) == 10 and oracle.used == 10
 
 
+def test_state_dict_is_a_snapshot_not_a_view():
+    oracle, keys = _filled(Budget(0.4))  # 4 released
+    snapshot = oracle.state_dict()
+    oracle.reveal(keys[:4])
+    oracle._deposit(np.full((1, 2), 99.0))
+    restored = QueryOracle(Budget(0.4))
+    restored.load_state_dict(snapshot)
+    assert restored.used == 0 and not restored.is_revealed(keys[:8]).any()
+    with pytest.raises(BudgetExceededError):
+        restored.reveal(keys[:8])  # 8 new samples, 4 allowed
+    np.testing.assert_array_equal(restored.reveal(keys[:1]), [[0.0, 1.0]])
+
+
+def test_restore_keeps_the_retention_of_an_empty_oracle(tmp_path):
+    empty = QueryOracle(Budget(0.1), retention=4)
+    empty.save(tmp_path / "o.npz")
+    restored = QueryOracle(Budget(0.1))
+    restored.load(tmp_path / "o.npz")
+    restored._deposit(np.zeros((1, 3)))
+    assert restored.retention == 4
+    default = QueryOracle(Budget(0.1))  # retention chosen at the first deposit
+    default.save(tmp_path / "d.npz")
+    again = QueryOracle(Budget(0.1), retention=7)
+    again.load(tmp_path / "d.npz")
+    again._deposit(np.zeros((1, 3)))
+    assert again.retention == 100_000
+
+
+def test_odd_key_types_and_bad_retention():
+    oracle, _ = _filled(Budget(1.0))
+    assert oracle.reveal([]).shape == (0, 2)
+    np.testing.assert_array_equal(oracle.reveal(np.array([3], dtype=np.int8)), [[6.0, 7.0]])
+    with pytest.raises(BudgetError, match="retention"):
+        QueryOracle(Budget(0.1), retention=2.5)
+    with pytest.raises(BudgetError, match="too large"):
+        Budget(10**400)
+
+
 def test_checkpoint_with_another_budget_is_refused(tmp_path):
     oracle, _ = _filled(Budget(0.5))
     oracle.save(tmp_path / "oracle.npz")
