@@ -29,14 +29,21 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"hoil: error: {message} (see '{self.prog} --help')\n")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
+def _int_at_least(minimum: int, what: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {value}")
+        return value
+
+    return parse
+
+
+_positive_int = _int_at_least(1, "positive")
+_seed = _int_at_least(0, "non-negative")
 
 
 # ------------------------------------------------------------------ splits
@@ -150,7 +157,8 @@ def _cmd_demo(args: argparse.Namespace) -> None:
         seed=args.seed,
     )
     summary = run_demo(config)
-    print(json.dumps(summary, indent=2))
+    printable = {k: "unlimited" if v == float("inf") else v for k, v in summary.items()}
+    print(json.dumps(printable, indent=2))
     print(
         f"queries used: {summary['oracle/queries_used']} of "
         f"{summary['oracle/queries_allowed']} released after {summary['steps']} steps"
@@ -211,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="queries allowed per learner env step (>= 0; 'inf' = unlimited)",
     )
     demo.add_argument("--max-queries", default=None, help="absolute cap on the queries")
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--seed", type=_seed, default=0)
     demo.set_defaults(func=_cmd_demo)
     return parser
 
@@ -229,6 +237,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.func(args)
     except HoilError as err:
         print(f"hoil: error: {err}", file=sys.stderr)
+        return 1
+    except OSError as err:  # e.g. an output path that is a folder
+        print(
+            f"hoil: error: {err.strerror or err}: {err.filename or ''}".rstrip(": "),
+            file=sys.stderr,
+        )
         return 1
     except KeyboardInterrupt:
         print("hoil: interrupted", file=sys.stderr)

@@ -49,15 +49,17 @@ def run_demo(config: DemoConfig) -> dict[str, Any]:
     env.action_space.seed(config.seed)
     start = time.perf_counter()
     env.reset()
-    steps, revealed, episodes, returns = 0, 0, 0, []
+    steps, episodes, returns = 0, 0, []
     try:
         while steps < config.steps:
-            keys = [env.obs_keys]
+            # The rollout's samples: each observation an action was taken on (as in
+            # SB3's rollout buffer), so no key appears in two rollouts.
+            keys = []
             for _ in range(config.rollout_steps):
+                keys.append(env.obs_keys)
                 actions = np.stack([env.action_space.sample() for _ in range(env.num_envs)])
                 _, _, _, infos = env.step(actions)
                 steps += env.num_envs
-                keys.append(env.obs_keys)
                 for info in infos:
                     if "episode" in info:
                         episodes += 1
@@ -66,8 +68,7 @@ def run_demo(config: DemoConfig) -> dict[str, Any]:
                     break
             rollout = np.concatenate(keys)
             affordable = int(min(oracle.remaining, rollout.size))
-            chosen = rng.choice(rollout, size=affordable, replace=False)
-            revealed += len(oracle.reveal(chosen))
+            oracle.reveal(rng.choice(rollout, size=affordable, replace=False))
     finally:
         env.close()
     summary = {
@@ -78,7 +79,6 @@ def run_demo(config: DemoConfig) -> dict[str, Any]:
         "steps": steps,
         "episodes": episodes,
         "mean_episode_return": float(np.mean(returns)) if returns else None,
-        "expert_views_revealed": revealed,
         "budget": config.budget.to_dict(),
         "wall_seconds": round(time.perf_counter() - start, 3),
         **oracle.metrics(),

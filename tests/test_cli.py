@@ -180,3 +180,32 @@ def test_console_script_exit_status():
         timeout=120,
     )
     assert good.returncode == 0 and "Swimmer-v5" in good.stdout
+
+
+def test_output_and_env_problems_fail_in_one_line(capsys, tmp_path, write_json):
+    code, _, err = _run(capsys, "splits", "export", "Hopper", "-o", str(tmp_path))
+    _assert_one_line_error(code, err, str(tmp_path))
+    code, _, err = _run(capsys, "demo", "--seed", "-1")
+    _assert_one_line_error(code, err, "--seed", "non-negative")
+    path = write_json(_split_file(name="Foo-v0", env_id="nosuchmodule:Foo-v0"))
+    code, _, err = _run(capsys, "splits", "validate", str(path), "--check-env")
+    _assert_one_line_error(code, err, "cannot make nosuchmodule:Foo-v0")
+
+
+def test_demo_counts_each_sample_once_and_prints_valid_json(capsys):
+    code, out, _ = _run(
+        capsys,
+        "demo",
+        "--steps",
+        "40",
+        "--n-envs",
+        "1",
+        "--rollout-steps",
+        "2",
+        "--budget-ratio",
+        "inf",
+    )
+    assert code == 0
+    summary = json.loads(out[: out.rindex("}") + 1])
+    assert summary["oracle/queries_used"] == 40 and summary["oracle/repeat_reveals"] == 0
+    assert summary["oracle/queries_allowed"] == "unlimited"

@@ -329,3 +329,81 @@ def test_atari_split_validation():
     bad["ale"]["repeat_action_probability"] = 1.5
     with pytest.raises(SplitError, match="repeat_action_probability"):
         parse_split_file(_file_with([bad]), "a.json")
+
+
+def _atari_broken(edit) -> dict:
+    data = _file_with([copy.deepcopy(load_split("Qbert").to_dict())])
+    edit(data["splits"][0])
+    return data
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        (_valid() | {"description": ["a"]}, r"description: expected a string"),
+        (_valid() | {"source": None}, r"source: expected a string"),
+        (_broken(lambda s: s.__setitem__("env_id", "   ")), r"env_id: expected a non-empty"),
+        (_broken(lambda s: s.__setitem__("name", "Hopper-v5\n")), r"name: name .* must look like"),
+        (
+            _file_with(_valid()["splits"] + [_valid()["splits"][0] | {"name": "hopper-v5"}]),
+            r"duplicate split name 'hopper-v5'",
+        ),
+        (
+            _atari_broken(lambda s: s["learner_view"].__setitem__("typo", 1)),
+            r"unknown field 'typo'",
+        ),
+        (
+            _atari_broken(lambda s: s["learner_view"].__setitem__("dtype", "float32")),
+            r"learner_view.dtype: expected 'uint8'",
+        ),
+        (
+            _atari_broken(lambda s: s["expert_view"].__setitem__("dtype", "float32")),
+            r"expert_view.dtype: expected 'uint8'",
+        ),
+        (
+            _atari_broken(lambda s: s["expert_view"].__setitem__("shape", [4.0, 84, 84])),
+            r"expert_view.shape: expected \[4, 84, 84\]",
+        ),
+        (
+            _atari_broken(lambda s: s["ale"].__setitem__("frameskip", True)),
+            r"ale.frameskip: expected an integer",
+        ),
+    ],
+    ids=[
+        "description",
+        "source",
+        "blank-env-id",
+        "name-newline",
+        "case-duplicate",
+        "ram-typo",
+        "ram-dtype",
+        "frames-dtype",
+        "float-shape",
+        "bool-frameskip",
+    ],
+)
+def test_more_invalid_inputs_are_refused(data, message):
+    with pytest.raises(SplitError, match=message):
+        parse_split_file(data, "f.json")
+
+
+def test_duplicate_json_keys_and_deep_nesting_are_malformed(write_json):
+    path = write_json('{"format": "a", "format": "b"}')
+    with pytest.raises(SplitError, match="duplicate key 'format'"):
+        read_split_file(path)
+    path = write_json("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(SplitError, match="malformed JSON"):
+        read_split_file(path)
+
+
+def test_names_and_paths_do_not_shadow_each_other(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "Hopper").write_text("not a split file")
+    assert load_split("Hopper").name == "Hopper-v5"  # a bare word is a name
+    target = tmp_path / "mine.json"
+    target.write_text(json.dumps(_valid()))
+    assert load_split(target).name == "Hopper-v5"  # a Path works too
+    with pytest.raises(SplitError, match="unknown split"):
+        load_split("x" * 300)
+    with pytest.raises(SplitError, match="cannot read split file"):
+        load_split("x" * 300 + ".json")

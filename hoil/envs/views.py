@@ -141,7 +141,7 @@ def make_paired_env(split: str | Split, env_id: str | None = None, **kwargs: Any
         if isinstance(split, AtariSplit):
             return AtariPairedViews(_make_atari_base(split, **kwargs))
         return IndexPairedViews(gym.make(split.env_id, **kwargs), split)
-    except gym.error.Error as err:  # unknown id or version, missing dependency
+    except (gym.error.Error, ImportError) as err:  # unknown id, version or module
         message = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise EnvVersionError(
             f"{split.origin}: {split.name}: cannot make {split.env_id}: {message}"

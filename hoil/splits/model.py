@@ -36,7 +36,7 @@ from hoil.errors import SplitError
 
 FORMAT_NAME = "hoil-observation-splits"
 FORMAT_VERSION = 1
-_NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_.]*-v\d+$")
+_NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_.]*-v\d+")  # used with fullmatch
 
 
 @dataclass(frozen=True)
@@ -221,8 +221,15 @@ def _check_keys(obj: dict[str, Any], allowed: set[str], where: _Where, field: st
 
 
 def _as_str(value: Any, where: _Where, field: str) -> str:
-    if not isinstance(value, str) or not value:
+    if not isinstance(value, str) or not value.strip():
         raise where.fail(field, f"expected a non-empty string, got {value!r}")
+    return value
+
+
+def _as_text(value: Any, where: _Where, field: str) -> str:
+    """Free text: a string, possibly empty."""
+    if not isinstance(value, str):
+        raise where.fail(field, f"expected a string, got {value!r}")
     return value
 
 
@@ -259,7 +266,7 @@ def _as_indices(value: Any, size: int, where: _Where, field: str) -> tuple[int, 
 
 def _parse_name(value: Any, where: _Where, field: str) -> str:
     name = _as_str(value, where, field)
-    if not _NAME_RE.match(name):
+    if not _NAME_RE.fullmatch(name):
         raise where.fail(field, f"name {name!r} must look like 'Family-vN', e.g. 'Hopper-v5'")
     return name
 
@@ -332,7 +339,7 @@ def _parse_atari_split(raw: dict[str, Any], where: _Where, field: str, src: str)
     _check_keys(
         ale, {"frameskip", "repeat_action_probability", "full_action_space"}, where, f"{field}.ale"
     )
-    if ale.get("frameskip", 1) != 1:
+    if _as_int(ale.get("frameskip", 1), where, f"{field}.ale.frameskip") != 1:
         raise where.fail(f"{field}.ale.frameskip", "must be 1: the preprocessing does the skip")
     sticky = ale.get("repeat_action_probability", 0.0)
     if isinstance(sticky, bool) or not isinstance(sticky, int | float) or not 0 <= sticky <= 1:
@@ -368,11 +375,19 @@ def _parse_atari_split(raw: dict[str, Any], where: _Where, field: str, src: str)
     skip = _as_int(view.get("frame_skip", 4), where, f"{vf}.frame_skip", 1)
     screen = _as_int(view.get("screen_size", 84), where, f"{vf}.screen_size", 8)
     stack = _as_int(view.get("frame_stack", 4), where, f"{vf}.frame_stack", 1)
-    if "shape" in view and view["shape"] != [stack, screen, screen]:
+    shape = view.get("shape", [stack, screen, screen])
+    if not _is_int_list(shape) or shape != [stack, screen, screen]:
         raise where.fail(f"{vf}.shape", f"expected [{stack}, {screen}, {screen}]")
-    ram = _as_object(_require(raw, "learner_view", where, field), where, f"{field}.learner_view")
-    if ram.get("type") != "ram" or ram.get("shape", [128]) != [128]:
-        raise where.fail(f"{field}.learner_view", "expected {'type': 'ram', 'shape': [128]}")
+    if view.get("dtype", "uint8") != "uint8":
+        raise where.fail(f"{vf}.dtype", "expected 'uint8'")
+    lf = f"{field}.learner_view"
+    ram = _as_object(_require(raw, "learner_view", where, field), where, lf)
+    _check_keys(ram, {"type", "shape", "dtype"}, where, lf)
+    shape = ram.get("shape", [128])
+    if ram.get("type") != "ram" or not _is_int_list(shape) or shape != [128]:
+        raise where.fail(lf, "expected {'type': 'ram', 'shape': [128]}")
+    if ram.get("dtype", "uint8") != "uint8":
+        raise where.fail(f"{lf}.dtype", "expected 'uint8'")
     source = _as_str(raw["source"], where, f"{field}.source") if "source" in raw else src
     ale_items = tuple(sorted({"frameskip": 1, **ale}.items()))
     return AtariSplit(name, env_id, noop, skip, screen, stack, ale_items, source, where.origin)
@@ -402,8 +417,8 @@ def parse_split_file(data: Any, origin: str) -> SplitFile:
     if version != FORMAT_VERSION:
         raise where.fail("format_version", f"unsupported version {version} (this hoil reads 1)")
     suite = _as_str(_require(root, "suite", where, "<root>"), where, "suite")
-    description = str(root.get("description", ""))
-    source = str(root.get("source", ""))
+    description = _as_text(root.get("description", ""), where, "description")
+    source = _as_text(root.get("source", ""), where, "source")
     raw_splits = _require(root, "splits", where, "<root>")
     if not isinstance(raw_splits, list) or not raw_splits:
         raise where.fail("splits", "expected a non-empty list of splits")
@@ -419,9 +434,9 @@ def parse_split_file(data: Any, origin: str) -> SplitFile:
             split = _parse_atari_split(raw, where, field, source)
         else:
             raise where.fail(f"{field}.kind", f"expected 'indices' or 'atari', got {kind!r}")
-        if split.name in names:
+        if split.name.lower() in names:  # names resolve case-insensitively
             raise where.fail(f"{field}.name", f"duplicate split name {split.name!r}")
-        names.add(split.name)
+        names.add(split.name.lower())
         splits.append(split)
     return SplitFile(origin, suite, description, source, tuple(splits))
 
@@ -436,14 +451,30 @@ def read_split_file(path: str | Path) -> SplitFile:
     except (OSError, UnicodeDecodeError) as err:
         raise SplitError(f"{path}: cannot read split file ({err})") from None
     try:
-        data = json.loads(text, parse_constant=_reject_constant)
+        data = json.loads(
+            text, parse_constant=_reject_constant, object_pairs_hook=_reject_duplicate_keys
+        )
     except json.JSONDecodeError as err:
         raise SplitError(
             f"{path}: malformed JSON at line {err.lineno} column {err.colno}: {err.msg}"
         ) from None
-    except ValueError as err:
+    except (ValueError, RecursionError) as err:
         raise SplitError(f"{path}: malformed JSON: {err}") from None
     return parse_split_file(data, str(path))
+
+
+def _is_int_list(value: Any) -> bool:
+    return isinstance(value, list) and all(
+        isinstance(v, int) and not isinstance(v, bool) for v in value
+    )
+
+
+def _reject_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    keys = [k for k, _ in pairs]
+    for key in keys:
+        if keys.count(key) > 1:
+            raise ValueError(f"duplicate key {key!r}")
+    return dict(pairs)
 
 
 def _reject_constant(name: str) -> float:

@@ -5,7 +5,8 @@ Names resolve as follows (case-insensitive):
 - ``"Hopper-v4"``: the built-in split of that exact name;
 - ``"Hopper"``: the built-in split of that family with the highest version
   (v5 for MuJoCo: Gymnasium's maintained envs; v4 stays available);
-- a path to a JSON file (``my_splits.json``): the only split in that file, or
+- a path to a JSON file (``my_splits.json``, anything ending in ``.json`` or
+  containing a path separator): the only split in that file, or
   ``my_splits.json#Hopper-v5`` to pick one of several.
 
 A user's own split file therefore works wherever a split name does.
@@ -13,6 +14,7 @@ A user's own split file therefore works wherever a split name does.
 
 from __future__ import annotations
 
+import os
 from functools import cache
 from pathlib import Path
 
@@ -66,15 +68,18 @@ def _from_file(spec: str) -> Split:
     return split_file.splits[0]
 
 
-def load_split(spec: str | Split) -> Split:
+def load_split(spec: str | os.PathLike[str] | Split) -> Split:
     """Resolve a split name, family name or file path to a validated split.
 
     Raises:
         SplitError: unknown name, or any validation error of the file.
     """
+    if isinstance(spec, os.PathLike):
+        return _from_file(os.fspath(spec))
     if not isinstance(spec, str):
         return spec
-    if spec.partition("#")[0].endswith(".json") or Path(spec).is_file():
+    path = spec.partition("#")[0]
+    if path.endswith(".json") or os.sep in path:  # a file; a bare word is a split name
         return _from_file(spec)
     splits = list_splits()
     key = spec.lower()
