@@ -30,3 +30,21 @@ def write_json(tmp_path):
         return path
 
     return write
+
+
+def hopper_split_file(**overrides) -> dict:
+    """A valid split file (as a JSON object) holding the Hopper-v5 split, fields overridable."""
+    split = {
+        "name": "Hopper-v5",
+        "kind": "indices",
+        "env_id": "Hopper-v5",
+        "observation_size": 11,
+        "expert_indices": [1, 3, 6, 7, 9, 10],
+        "learner_indices": [0, 2, 4, 5, 8],
+    } | overrides
+    return {
+        "format": "hoil-observation-splits",
+        "format_version": 1,
+        "suite": "test",
+        "splits": [split],
+    }

@@ -11,6 +11,7 @@ import pytest
 
 from hoil.cli import main
 from hoil.splits import load_split
+from tests.conftest import hopper_split_file as _split_file
 
 
 def _run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -66,23 +67,6 @@ def test_validate_accepts_a_good_file_and_checks_the_env(capsys, tmp_path):
     _run(capsys, "splits", "export", "Hopper-v5", "-o", str(target))
     code, out, _ = _run(capsys, "splits", "validate", str(target), "--check-env")
     assert code == 0 and "ok  Hopper-v5" in out and "checked against the envs" in out
-
-
-def _split_file(**overrides) -> dict:
-    split = {
-        "name": "Hopper-v5",
-        "kind": "indices",
-        "env_id": "Hopper-v5",
-        "observation_size": 11,
-        "expert_indices": [1, 3, 6, 7, 9, 10],
-        "learner_indices": [0, 2, 4, 5, 8],
-    } | overrides
-    return {
-        "format": "hoil-observation-splits",
-        "format_version": 1,
-        "suite": "mine",
-        "splits": [split],
-    }
 
 
 @pytest.mark.parametrize(

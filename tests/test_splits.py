@@ -15,7 +15,7 @@ from hoil.errors import SplitError
 from hoil.splits import IndexSplit, builtin_split_files, list_splits, load_split
 from hoil.splits.model import parse_split_file, read_split_file
 from hoil.splits.mujoco_layout import derive_v5_file, feature_names, map_indices
-from tests.conftest import REPO, seeds_dir
+from tests.conftest import REPO, hopper_split_file, seeds_dir
 
 MUJOCO = ("Hopper", "Swimmer", "Reacher", "Walker2d", "Humanoid")
 
@@ -203,18 +203,7 @@ def _file_with(splits: list[dict]) -> dict:
 
 
 def _valid() -> dict:
-    return _file_with(
-        [
-            {
-                "name": "Hopper-v5",
-                "kind": "indices",
-                "env_id": "Hopper-v5",
-                "observation_size": 11,
-                "expert_indices": [1, 3, 6, 7, 9, 10],
-                "learner_indices": [0, 2, 4, 5, 8],
-            }
-        ]
-    )
+    return hopper_split_file()
 
 
 def _broken(edit) -> dict:
