@@ -1,6 +1,6 @@
 """The learner's env: observations in O_L, the expert view of each step held by the oracle.
 
-:class:`TwoViewVecEnv` wraps an SB3 VecEnv of paired-view envs (``DummyVecEnv``
+:class:`TwoViewVecEnv` owns an SB3 VecEnv of paired-view envs (``DummyVecEnv``
 or ``SubprocVecEnv``, whose sub-envs return ``{"expert", "learner"}`` dicts) and
 splits every batch *in the main process*:
 
@@ -14,7 +14,7 @@ splits every batch *in the main process*:
   because env-specific infos (reward terms, positions) can carry expert-view
   features.
 
-Why a VecEnv wrapper and not a gymnasium wrapper: under ``SubprocVecEnv`` a
+Why split at the VecEnv level and not in a gymnasium wrapper: under ``SubprocVecEnv`` a
 gymnasium wrapper runs in a worker process and could only reach the oracle,
 which must be one object with one budget, through the same pipe that carries the
 observations anyway. Splitting after the pipe keeps one oracle for all
