@@ -215,17 +215,16 @@ class QueryOracle:
     # ---------------------------------------------------------------- learner side
 
     def _slots(self, keys: np.ndarray) -> np.ndarray:
+        """Ring-buffer slots of ``keys`` ``(n,)``; raises for keys not held now."""
         keys = np.asarray(keys)
-        if keys.size == 0 and keys.ndim == 1:
-            keys = keys.astype(np.int64)  # [] is float64 to numpy
+        if keys.ndim == 1 and keys.size == 0:
+            return np.empty(0, dtype=np.int64)  # [] is float64 to numpy, and needs no check
         if keys.ndim != 1 or not np.issubdtype(keys.dtype, np.integer):
             raise UnknownSampleError(f"sample keys must be a 1-D integer array, got {keys!r}")
         keys = keys.astype(np.int64)  # small integer dtypes would overflow in key % retention
-        if keys.size and (keys.min() < 0 or keys.max() >= self.next_key):
+        if keys.min() < 0 or keys.max() >= self.next_key:  # also: nothing deposited yet
             bad = keys[(keys < 0) | (keys >= self.next_key)][0]
             raise UnknownSampleError(f"sample key {int(bad)} was never issued by this oracle")
-        if self._views is None:
-            return keys.astype(np.int64)
         slots = keys % self.retention
         stale = self._slot_key[slots] != keys
         if stale.any():
