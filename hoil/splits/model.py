@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from hoil.errors import SplitError
+from hoil.io import atomic_write_text
 
 FORMAT_NAME = "hoil-observation-splits"
 FORMAT_VERSION = 1
@@ -484,8 +485,6 @@ def _reject_constant(name: str) -> float:
 
 def write_split_file(split_file: SplitFile, path: str | Path) -> None:
     """Write a split file atomically (temporary file, then rename)."""
-    from hoil.io import atomic_write_text
-
     atomic_write_text(Path(path), dumps_readable(split_file.to_dict()) + "\n")
 
 
