@@ -5,6 +5,10 @@
     hoil splits export NAME [-o FILE]     a standalone split file (reuse it anywhere)
     hoil splits validate FILE [--check-env]
     hoil demo [--split Hopper] [--budget-ratio 0.25] ...
+    hoil zoo train ENV [--seed 0] [--steps N] [--out DIR]   train an expert (resumable)
+    hoil zoo export ENV --run DIR [--run DIR ...]           pick expert/pi_1/paper, write cards
+    hoil zoo list                                           the shipped policies' cards
+    hoil data make ENV [--seed 0] [--demos 20] [--evolving 20] [--cache DIR] [--force]
 
 Every user error prints one line, ``hoil: error: ...``, on stderr and exits
 non-zero (2 for bad arguments, 1 for bad input files or values).
@@ -165,6 +169,66 @@ def _cmd_demo(args: argparse.Namespace) -> None:
     )
 
 
+# --------------------------------------------------------------------- zoo
+
+
+def _cmd_zoo_train(args: argparse.Namespace) -> None:
+    from hoil.paths import cache_dir
+    from hoil.splits import load_split
+    from hoil.zoo.train import TrainRun, train
+
+    split = load_split(args.env)
+    out = args.out or cache_dir() / "zoo" / "runs" / f"{split.name}-seed{args.seed}"
+    run = TrainRun(
+        split=split.name, seed=args.seed, out_dir=out, total_steps=args.steps, threads=args.threads
+    )
+    state = train(run)
+    print(f"{out}: trained to {state['step']} steps; next: hoil zoo export {args.env} --run {out}")
+
+
+def _cmd_zoo_export(args: argparse.Namespace) -> None:
+    from hoil.paths import cache_dir
+    from hoil.splits import load_split
+    from hoil.zoo.export import export
+
+    split = load_split(args.env)
+    runs = args.run or [cache_dir() / "zoo" / "runs" / f"{split.name}-seed0"]
+    export(split.name, runs, into=args.into, episodes=args.episodes)
+
+
+def _cmd_zoo_list(args: argparse.Namespace) -> None:
+    from hoil.zoo.shipped import cards_table, zoo_dir
+
+    print(f"zoo: {zoo_dir()}")
+    print(cards_table())
+
+
+# -------------------------------------------------------------------- data
+
+
+def _cmd_data_make(args: argparse.Namespace) -> None:
+    from hoil.data.datasets import DatasetSpec, make_dataset, open_dataset
+    from hoil.splits import load_split
+
+    split = load_split(args.env)
+    for kind, n, policy in (
+        ("demos", args.demos, args.expert),
+        ("evolving", args.evolving, args.pi1),
+    ):
+        if n == 0:
+            continue
+        spec = DatasetSpec(split.name, kind, n, args.seed, policy, args.max_episode_steps)
+        folder = spec.folder(args.cache)
+        if args.force or not folder.exists():
+            make_dataset(spec, args.cache)
+        _, manifest, _ = open_dataset(spec, args.cache, generate=False)
+        returns = manifest["returns"]
+        print(
+            f"{folder}: {kind}, {len(returns)} episodes, {manifest['steps']} steps, "
+            f"return {sum(returns) / len(returns):.1f} (policy {manifest['policy']['description']})"
+        )
+
+
 # ------------------------------------------------------------------ parser
 
 
@@ -221,6 +285,66 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--max-queries", default=None, help="absolute cap on the queries")
     demo.add_argument("--seed", type=_seed, default=0)
     demo.set_defaults(func=_cmd_demo)
+
+    zoo = commands.add_parser("zoo", help="experts and pi_1: train, export, list")
+    zoo_commands = zoo.add_subparsers(
+        dest="zoo_command", required=True, parser_class=_OneLineParser
+    )
+    zoo_train = zoo_commands.add_parser(
+        "train", help="train an expert with its recipe (run it again to resume)"
+    )
+    zoo_train.add_argument("env", help="split name: Hopper, Hopper-v5, Qbert, ...")
+    zoo_train.add_argument("--seed", type=_seed, default=0)
+    zoo_train.add_argument("--steps", type=_positive_int, help="total env steps (default: recipe)")
+    zoo_train.add_argument("--out", type=Path, help="run folder (default: the cache's zoo/runs)")
+    zoo_train.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
+    zoo_train.set_defaults(func=_cmd_zoo_train)
+    zoo_export = zoo_commands.add_parser(
+        "export", help="choose expert, pi_1 and paper-strength checkpoints; measure; write cards"
+    )
+    zoo_export.add_argument("env", help="split name")
+    zoo_export.add_argument(
+        "--run", type=Path, action="append", help="training run folder (repeat for several seeds)"
+    )
+    zoo_export.add_argument("--into", type=Path, help="zoo folder (default: the package's)")
+    zoo_export.add_argument("--episodes", type=_positive_int, default=50)
+    zoo_export.set_defaults(func=_cmd_zoo_export)
+    zoo_commands.add_parser("list", help="the shipped policies' cards").set_defaults(
+        func=_cmd_zoo_list
+    )
+
+    data = commands.add_parser("data", help="expert demonstrations and evolving data")
+    data_commands = data.add_subparsers(
+        dest="data_command", required=True, parser_class=_OneLineParser
+    )
+    make = data_commands.add_parser(
+        "make", help="generate (or verify) the demonstrations and the evolving data"
+    )
+    make.add_argument("env", help="split name")
+    make.add_argument("--seed", type=_seed, default=0)
+    make.add_argument(
+        "--demos",
+        type=_int_at_least(0, "non-negative"),
+        default=20,
+        help="expert trajectories (O_E and actions)",
+    )
+    make.add_argument(
+        "--evolving",
+        type=_int_at_least(0, "non-negative"),
+        default=20,
+        help="pi_1 trajectories (both views and actions)",
+    )
+    make.add_argument("--expert", default="expert", help="expert, paper or a policy .npz")
+    make.add_argument("--pi1", default="pi1", help="pi1, mixture:DELTA or a policy .npz")
+    make.add_argument("--max-episode-steps", type=_positive_int, default=None)
+    make.add_argument(
+        "--cache",
+        type=Path,
+        default=None,
+        help="cache folder (default: $HOIL_CACHE or ~/.cache/hoil)",
+    )
+    make.add_argument("--force", action="store_true", help="regenerate even if present")
+    make.set_defaults(func=_cmd_data_make)
     return parser
 
 

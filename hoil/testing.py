@@ -10,6 +10,9 @@ imports this module in the worker, which registers the ids.
   that contains :data:`SENTINEL` is a leak.
 - ``hoil-testing/Counter-v0``: a cheap env whose observation encodes the step:
   ``obs = [t, 1000 + t, 2000 + t, 3000 + t]``; episodes last ``length`` steps.
+
+:func:`random_zoo_policy` makes an untrained zoo policy for any split in
+milliseconds, so that data tests need neither training nor the shipped zoo.
 """
 
 from __future__ import annotations
@@ -95,6 +98,47 @@ class CounterEnv(gym.Env):
 def counter_split() -> IndexSplit:
     """Expert view = indices 0, 2 (``[t, 2000 + t]``); learner view = 1, 3."""
     return IndexSplit("Counter-v0", "hoil.testing:hoil-testing/Counter-v0", 4, (0, 2), (1, 3))
+
+
+def random_zoo_policy(
+    split_name: str, acts_on: str, seed: int = 0, hidden: int = 16, deterministic: bool = True
+) -> Any:
+    """An untrained :class:`~hoil.zoo.policy.ZooPolicy` (random weights) for ``split_name``."""
+    from hoil.zoo.acting import make_acting_env
+    from hoil.zoo.policy import PolicyHeader, ZooPolicy
+
+    split = load_split(split_name)
+    env = make_acting_env(split, acts_on)
+    obs_shape, action_space = env.observation_space.shape, env.action_space
+    env.close()
+    rng = np.random.default_rng(seed)
+    discrete = isinstance(action_space, spaces.Discrete)
+    n_out = int(action_space.n) if discrete else int(np.prod(action_space.shape))
+    n_in = int(np.prod(obs_shape))
+    arrays = {
+        "obs_mean": np.zeros(obs_shape),
+        "obs_var": np.ones(obs_shape) * (255.0**2 if split.kind == "atari" else 1.0),
+        "hidden_0_w": rng.normal(0, 1 / np.sqrt(n_in), (hidden, n_in)).astype(np.float32),
+        "hidden_0_b": np.zeros(hidden, np.float32),
+        "head_w": rng.normal(0, 1, (n_out, hidden)).astype(np.float32),
+        "head_b": np.zeros(n_out, np.float32),
+    }
+    if not discrete:
+        arrays["log_std"] = np.full(n_out, -0.5, np.float32)
+        arrays["action_low"] = action_space.low.astype(np.float32)
+        arrays["action_high"] = action_space.high.astype(np.float32)
+    header = PolicyHeader(
+        env_id=split.env_id,
+        split=split.name,
+        acts_on=acts_on,
+        action="discrete" if discrete else "box",
+        activation="tanh",
+        deterministic=deterministic,
+        obs_clip=10.0,
+        obs_epsilon=1e-8,
+        step=0,
+    )
+    return ZooPolicy(header, arrays)
 
 
 def register_testing_envs() -> None:

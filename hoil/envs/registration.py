@@ -35,7 +35,8 @@ def view_env_id(split_name: str, view: View) -> str:
     return f"hoil/{family}-{_VIEW_SUFFIX[view]}-v{version}"
 
 
-def _entry_point(split: str, view: View, **kwargs: Any) -> gym.Env:
+def make_registered_view(split: str, view: View, **kwargs: Any) -> gym.Env:
+    """The entry point of the registered ids (named by string, so specs serialise)."""
     return make_view_env(split, view, **kwargs)
 
 
@@ -47,7 +48,7 @@ def register_envs() -> None:
             if env_id not in gym.registry:
                 gym.register(
                     env_id,
-                    entry_point=_entry_point,
+                    entry_point="hoil.envs.registration:make_registered_view",
                     kwargs={"split": split.name, "view": view},
                     disable_env_checker=True,
                 )

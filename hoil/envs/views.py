@@ -27,7 +27,7 @@ from hoil.errors import EnvVersionError, HoilError, SplitError
 from hoil.splits import AtariSplit, IndexSplit, Split, load_split
 
 View = Literal["expert", "learner", "paired"]
-EXPERT, LEARNER = "expert", "learner"
+EXPERT, LEARNER, STATE = "expert", "learner", "state"
 
 
 def check_gymnasium_version() -> None:
@@ -38,9 +38,14 @@ def check_gymnasium_version() -> None:
 
 
 class IndexPairedViews(gym.ObservationWrapper):
-    """Split a flat observation ``(observation_size,)`` into O_E and O_L by index."""
+    """Split a flat observation ``(observation_size,)`` into O_E and O_L by index.
 
-    def __init__(self, env: gym.Env, split: IndexSplit) -> None:
+    ``include_state=True`` adds the full observation under ``"state"``: for the
+    zoo's experts, which act on it while the data records their views. The
+    learner's env (:class:`~hoil.envs.TwoViewVecEnv`) never asks for it.
+    """
+
+    def __init__(self, env: gym.Env, split: IndexSplit, include_state: bool = False) -> None:
         super().__init__(env)
         space = env.observation_space
         if not isinstance(space, spaces.Box) or space.shape != (split.observation_size,):
@@ -51,19 +56,22 @@ class IndexPairedViews(gym.ObservationWrapper):
             )
         self._expert = np.asarray(split.expert_indices, dtype=np.intp)
         self._learner = np.asarray(split.learner_indices, dtype=np.intp)
-        self.observation_space = spaces.Dict(
-            {
-                EXPERT: spaces.Box(
-                    space.low[self._expert], space.high[self._expert], dtype=space.dtype
-                ),
-                LEARNER: spaces.Box(
-                    space.low[self._learner], space.high[self._learner], dtype=space.dtype
-                ),
-            }
-        )
+        self._include_state = include_state
+        views = {
+            EXPERT: spaces.Box(
+                space.low[self._expert], space.high[self._expert], dtype=space.dtype
+            ),
+            LEARNER: spaces.Box(
+                space.low[self._learner], space.high[self._learner], dtype=space.dtype
+            ),
+        }
+        self.observation_space = spaces.Dict({**views, STATE: space} if include_state else views)
 
     def observation(self, observation: np.ndarray) -> dict[str, np.ndarray]:
-        return {EXPERT: observation[self._expert], LEARNER: observation[self._learner]}
+        views = {EXPERT: observation[self._expert], LEARNER: observation[self._learner]}
+        if self._include_state:
+            views[STATE] = observation
+        return views
 
 
 class AtariPairedViews(gym.ObservationWrapper):
@@ -121,13 +129,20 @@ def _make_atari_base(split: AtariSplit, **kwargs: Any) -> gym.Env:
     return gym.wrappers.FrameStackObservation(env, split.frame_stack)
 
 
-def make_paired_env(split: str | Split, env_id: str | None = None, **kwargs: Any) -> gym.Env:
+def make_paired_env(
+    split: str | Split,
+    env_id: str | None = None,
+    include_state: bool = False,
+    **kwargs: Any,
+) -> gym.Env:
     """The env of ``split`` with observations ``{"expert": o_E, "learner": o_L}``.
 
     Args:
         split: a split, a split name (``"Hopper"``, ``"Hopper-v4"``) or a split file.
         env_id: optional; if given it must equal the split's env id (a split
             addresses one env version's observation layout).
+        include_state: add the full observation as ``"state"`` (index splits
+            only; for the data module's experts, never for a learner).
         kwargs: passed to ``gymnasium.make`` (e.g. ``render_mode``).
     """
     check_gymnasium_version()
@@ -139,8 +154,10 @@ def make_paired_env(split: str | Split, env_id: str | None = None, **kwargs: Any
         )
     try:
         if isinstance(split, AtariSplit):
+            if include_state:
+                raise HoilError(f"{split.name}: an Atari env has no 'state' view")
             return AtariPairedViews(_make_atari_base(split, **kwargs))
-        return IndexPairedViews(gym.make(split.env_id, **kwargs), split)
+        return IndexPairedViews(gym.make(split.env_id, **kwargs), split, include_state)
     except (gym.error.Error, ImportError) as err:  # unknown id, version or module
         message = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise EnvVersionError(

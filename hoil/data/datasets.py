@@ -1,0 +1,309 @@
+"""Make, find and load HOIL's datasets: expert demonstrations and pi_1's evolving data.
+
+    >>> demos = load_demonstrations("Hopper")          # doctest: +SKIP
+    >>> demos.observations.shape                        # (n, 6): O_E only
+    >>> evolving = load_evolving("Hopper")              # doctest: +SKIP
+
+A dataset is identified by its :class:`DatasetSpec`; its folder is
+``<cache>/datasets/<split>/<kind>-<policy>-seed<seed>-n<episodes>``. A missing one
+is generated on first use (deterministic in the seed); a found one is checked
+against the spec (split definition, env, policy file) and its checksums before it
+is read, and any mismatch is a one-line error rather than a silent wrong run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from gymnasium import spaces
+
+from hoil.data.collect import collect, stack_frames
+from hoil.data.containers import Demonstrations, EvolvingData
+from hoil.data.store import read_episodes, read_manifest, verify_files, write_dataset
+from hoil.envs.views import EXPERT, LEARNER, make_paired_env
+from hoil.errors import HoilError
+from hoil.paths import cache_dir
+from hoil.splits import AtariSplit, Split, load_split
+from hoil.versions import versions
+from hoil.zoo.acting import Actor, random_actor
+from hoil.zoo.policy import ZooPolicy
+
+Kind = Literal["demos", "evolving"]
+DEFAULT_POLICY: dict[str, str] = {"demos": "expert", "evolving": "pi1"}
+ATARI_MAX_EPISODE_STEPS = 4_500
+"""Atari episodes are cut at 4,500 agent steps (5 minutes of play): a weak policy
+can otherwise idle for the ALE's 27,000, and 20 such episodes of frames would be
+gigabytes. MuJoCo episodes keep their env's own limit (1,000 steps; Reacher 50)."""
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """What a dataset is; two specs that are equal name the same bytes."""
+
+    split: str
+    kind: Kind
+    n_episodes: int = 20
+    seed: int = 0
+    policy: str = ""
+    """``"expert"``, ``"paper"`` or ``"pi1"`` (a shipped zoo policy), ``"mixture:D"``
+    (with probability D the expert's action, else a uniformly random one: the
+    paper's Eq. 2), or the path of a zoo policy file. Empty: the kind's default."""
+    max_episode_steps: int | None = None
+    """Truncate episodes here; ``None``: Atari 4,500, MuJoCo the env's limit."""
+
+    def __post_init__(self) -> None:
+        if self.kind not in DEFAULT_POLICY:
+            raise HoilError(f"dataset kind must be 'demos' or 'evolving', got {self.kind!r}")
+        if self.n_episodes < 1:
+            raise HoilError(f"a dataset needs at least 1 episode, got {self.n_episodes}")
+        if self.seed < 0:
+            raise HoilError(f"seed must be >= 0, got {self.seed}")
+        if self.max_episode_steps is not None and self.max_episode_steps < 1:
+            raise HoilError(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
+        if not self.policy:
+            object.__setattr__(self, "policy", DEFAULT_POLICY[self.kind])
+
+    def resolved_split(self) -> Split:
+        return load_split(self.split)
+
+    def episode_limit(self) -> int | None:
+        if self.max_episode_steps is not None:
+            return self.max_episode_steps
+        return ATARI_MAX_EPISODE_STEPS if isinstance(self.resolved_split(), AtariSplit) else None
+
+    def folder(self, cache: Path | None = None) -> Path:
+        tag = Path(self.policy).stem if self.policy.endswith(".npz") else self.policy
+        tag = tag.replace(":", "")
+        limit = f"-max{self.max_episode_steps}" if self.max_episode_steps else ""
+        name = f"{self.kind}-{tag}-seed{self.seed}-n{self.n_episodes}{limit}"
+        return (cache or cache_dir()) / "datasets" / self.resolved_split().name / name
+
+
+# ------------------------------------------------------------------ policies
+
+
+def _zoo_policy(split: Split, role: str) -> tuple[ZooPolicy, Path]:
+    from hoil.zoo.shipped import policy_path
+
+    path = policy_path(split.name, role)
+    return ZooPolicy.load(path), path
+
+
+def _file_digest(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def resolve_policy(split: Split, policy: str) -> tuple[Actor, str, dict[str, Any]]:
+    """``(actor, acts_on, identity)`` of a dataset's policy spec."""
+    if policy.startswith("mixture:"):
+        try:
+            delta = float(policy.split(":", 1)[1])
+        except ValueError:
+            delta = float("nan")
+        if not 0.0 <= delta <= 1.0:
+            raise HoilError(f"mixture:D needs 0 <= D <= 1, got {policy!r}")
+        expert, path = _zoo_policy(split, "expert")
+        weak = random_actor(split, expert.acts_on)
+
+        def mixed(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+            strong, random = expert.act(obs, rng), weak(obs, rng)
+            pick = rng.random(len(obs)) < delta
+            return np.where(pick.reshape(-1, *[1] * (strong.ndim - 1)), strong, random)
+
+        identity = {
+            "description": f"mixture: expert with probability {delta}, else uniform random",
+            "sha256": _file_digest(path),
+        }
+        return mixed, expert.acts_on, identity
+    if policy.endswith(".npz"):
+        path = Path(policy)
+        loaded = ZooPolicy.load(path)
+    elif policy in ("expert", "paper", "pi1"):
+        loaded, path = _zoo_policy(split, policy)
+    else:
+        raise HoilError(
+            f"policy must be expert, paper, pi1, mixture:D or a .npz file, got {policy!r}"
+        )
+    if loaded.header.env_id != split.env_id:
+        raise HoilError(f"{path}: a policy for {loaded.header.env_id}, not {split.env_id}")
+    identity = {
+        "description": f"zoo policy {policy} ({loaded.header.acts_on}, step {loaded.header.step})",
+        "sha256": _file_digest(path),
+    }
+    return loaded.act, loaded.acts_on, identity
+
+
+# ------------------------------------------------------------------ making
+
+
+def _stored_spaces(split: Split, kind: Kind) -> tuple[spaces.Space, spaces.Space]:
+    env = make_paired_env(split)
+    views = env.observation_space
+    action_space = env.action_space
+    env.close()
+    expert = views[EXPERT]  # type: ignore[index]
+    if isinstance(split, AtariSplit):  # one frame per step, see hoil.data.collect
+        expert = spaces.Box(0, 255, expert.shape[1:], dtype=np.uint8)
+    if kind == "demos":
+        return expert, action_space
+    return spaces.Dict({EXPERT: expert, LEARNER: views[LEARNER]}), action_space  # type: ignore[index]
+
+
+def _identity(spec: DatasetSpec, policy_identity: dict[str, Any]) -> dict[str, Any]:
+    split = spec.resolved_split()
+    return {
+        "split": split.name,
+        "split_definition": split.to_dict(),
+        "env_id": split.env_id,
+        "kind": spec.kind,
+        "n_episodes": spec.n_episodes,
+        "seed": spec.seed,
+        "max_episode_steps": spec.episode_limit(),
+        "policy": {"spec": spec.policy, **policy_identity},
+    }
+
+
+def _registered_id(split: Split, view: str) -> str | None:
+    """The hoil view id of a built-in split (``None`` for a user's split file)."""
+    import gymnasium as gym
+
+    from hoil.envs.registration import view_env_id
+
+    env_id = view_env_id(split.name, view)  # type: ignore[arg-type]
+    return env_id if env_id in gym.registry else None
+
+
+def make_dataset(spec: DatasetSpec, cache: Path | None = None) -> Path:
+    """Generate the dataset of ``spec`` (replacing any at its folder); returns the folder."""
+    split = spec.resolved_split()
+    actor, acts_on, policy_identity = resolve_policy(split, spec.policy)
+    record = (EXPERT,) if spec.kind == "demos" else (EXPERT, LEARNER)
+    # Demonstrations and evolving data of one seed start from different states.
+    seed = spec.seed * 1_000 + (0 if spec.kind == "demos" else 500)
+    episodes = collect(split, actor, acts_on, record, spec.n_episodes, seed, spec.episode_limit())
+    observation_space, action_space = _stored_spaces(split, spec.kind)
+    returns = [float(np.sum(e.rewards)) for e in episodes]
+    manifest = {
+        **_identity(spec, policy_identity),
+        "frame_stack": split.frame_stack if isinstance(split, AtariSplit) else None,
+        "steps": int(sum(e.steps for e in episodes)),
+        "returns": returns,
+        "versions": versions(),
+    }
+    folder = spec.folder(cache)
+    what = (
+        "expert demonstrations (expert view O_E only)"
+        if spec.kind == "demos"
+        else ("evolving data of pi_1 (expert view O_E and learner view O_L of the same steps)")
+    )
+    write_dataset(
+        folder,
+        episodes,
+        observation_space,
+        action_space,
+        manifest,
+        single_view=EXPERT if spec.kind == "demos" else None,
+        description=f"hoil {split.name}: {what}; true rewards are for evaluation only",
+        env_id=_registered_id(split, "expert" if spec.kind == "demos" else "paired"),
+    )
+    return folder
+
+
+# ------------------------------------------------------------------ loading
+
+
+def _check_matches(folder: Path, manifest: dict[str, Any], expected: dict[str, Any]) -> None:
+    for key, value in expected.items():
+        found = manifest.get(key)
+        if key == "policy":  # the description may be reworded; the bytes may not change
+            found = {k: (found or {}).get(k) for k in ("spec", "sha256")}
+            value = {k: value.get(k) for k in ("spec", "sha256")}
+        if json.dumps(found, sort_keys=True) != json.dumps(value, sort_keys=True):
+            raise HoilError(
+                f"{folder}: dataset does not match the request: {key} is "
+                f"{json.dumps(found)[:80]}, expected {json.dumps(value)[:80]}; "
+                "delete the folder (or pass --force) to regenerate it"
+            )
+
+
+def open_dataset(
+    spec: DatasetSpec, cache: Path | None = None, generate: bool = True
+) -> tuple[Path, dict[str, Any], list[Any]]:
+    """Find (or make) and verify ``spec``'s dataset: ``(folder, manifest, episodes)``."""
+    split = spec.resolved_split()
+    folder = spec.folder(cache)
+    if not folder.exists():
+        if not generate:
+            raise HoilError(f"{folder}: no such dataset; run: hoil data make {split.name}")
+        make_dataset(spec, cache)
+    manifest = read_manifest(folder)
+    _, _, policy_identity = resolve_policy(split, spec.policy)
+    _check_matches(folder, manifest, _identity(spec, policy_identity))
+    verify_files(folder, manifest)
+    return folder, manifest, read_episodes(folder)
+
+
+def _flatten(episodes: list[Any], view: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """Observations an action was taken on (drop each episode's final one) and offsets."""
+    obs = [(e.observations[view] if view else e.observations)[:-1] for e in episodes]
+    starts = np.concatenate([[0], np.cumsum([len(o) for o in obs])]).astype(np.int64)
+    return np.concatenate(obs), starts
+
+
+def _expert_view(split: Split, frames: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    if isinstance(split, AtariSplit):
+        return stack_frames(frames, starts, split.frame_stack)
+    return frames
+
+
+def load_demonstrations(
+    split: str | Split,
+    n_episodes: int = 20,
+    seed: int = 0,
+    policy: str = "expert",
+    cache: Path | None = None,
+    generate: bool = True,
+    max_episode_steps: int | None = None,
+) -> Demonstrations:
+    """The expert demonstrations under O_E (made on first use)."""
+    split = load_split(split)
+    spec = DatasetSpec(split.name, "demos", n_episodes, seed, policy, max_episode_steps)
+    _, _, episodes = open_dataset(spec, cache, generate)
+    frames, starts = _flatten(episodes, None)
+    return Demonstrations(
+        split=split.name,
+        observations=_expert_view(split, frames, starts),
+        actions=np.concatenate([e.actions for e in episodes]),
+        episode_starts=starts,
+        returns=np.array([float(np.sum(e.rewards)) for e in episodes]),
+    )
+
+
+def load_evolving(
+    split: str | Split,
+    n_episodes: int = 20,
+    seed: int = 0,
+    policy: str = "pi1",
+    cache: Path | None = None,
+    generate: bool = True,
+    max_episode_steps: int | None = None,
+) -> EvolvingData:
+    """pi_1's evolving data under both views (made on first use)."""
+    split = load_split(split)
+    spec = DatasetSpec(split.name, "evolving", n_episodes, seed, policy, max_episode_steps)
+    _, _, episodes = open_dataset(spec, cache, generate)
+    frames, starts = _flatten(episodes, EXPERT)
+    learner, _ = _flatten(episodes, LEARNER)
+    return EvolvingData(
+        split=split.name,
+        expert_observations=_expert_view(split, frames, starts),
+        learner_observations=learner,
+        actions=np.concatenate([e.actions for e in episodes]),
+        episode_starts=starts,
+        returns=np.array([float(np.sum(e.rewards)) for e in episodes]),
+    )

@@ -1,0 +1,205 @@
+"""Datasets on disk: Minari (HDF5) datasets, compressed, with a manifest that vouches for them.
+
+A dataset folder is a Minari dataset (``metadata.json`` and ``data/main_data.hdf5``,
+written by ``minari.create_dataset_from_buffers``, so ``minari.MinariDataset``
+reads it) plus ``hoil.json``, the manifest: what the dataset is (split, kind,
+policy, seed, episodes) and the SHA-256 of its files.
+
+Two things are done beyond Minari's writer, both invisible to Minari's reader:
+
+- the HDF5 arrays are rewritten gzip-compressed (h5py decompresses on read;
+  Minari's own image option is lossy JPEG, which would make the stored frames
+  differ from the frames the oracle reveals), without HDF5's object timestamps,
+  so the same seed gives the same bytes;
+- the folder is built under a temporary name and renamed into place, so a crash
+  never leaves a half-written dataset where a reader would take it for whole.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import tempfile
+import warnings
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hoil.data.collect import Episode
+from hoil.errors import HoilError
+from hoil.io import atomic_write_text
+
+MANIFEST = "hoil.json"
+FORMAT = "hoil-dataset/1"
+_DATA_FILE = Path("data") / "main_data.hdf5"
+_METADATA_FILE = Path("data") / "metadata.json"
+
+
+@contextlib.contextmanager
+def _minari_root(root: Path) -> Iterator[None]:
+    """Point Minari's writer at ``root`` (it only reads this variable)."""
+    previous = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(root)
+    try:
+        yield
+    finally:
+        if previous is None:
+            del os.environ["MINARI_DATASETS_PATH"]
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = previous
+
+
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _buffers(episodes: Sequence[Episode], single_view: str | None) -> list[Any]:
+    from minari.data_collector import EpisodeBuffer
+
+    buffers = []
+    for i, episode in enumerate(episodes):
+        views = {name: np.stack(obs) for name, obs in episode.views.items()}
+        buffers.append(
+            EpisodeBuffer(
+                id=i,
+                seed=episode.seed,
+                observations=views[single_view] if single_view else views,
+                actions=np.stack(episode.actions),
+                rewards=list(episode.rewards),
+                terminations=list(episode.terminations),
+                truncations=list(episode.truncations),
+            )
+        )
+    return buffers
+
+
+def _recompress(source: Path, target: Path) -> None:
+    """Copy an HDF5 file with every array gzip-compressed and no timestamps."""
+    import h5py
+
+    def copy(src: Any, dst: Any) -> None:
+        for key, value in src.attrs.items():
+            dst.attrs[key] = value
+        for name, item in src.items():
+            if isinstance(item, h5py.Group):
+                copy(item, dst.create_group(name, track_order=True))
+            elif item.shape == ():
+                dst.create_dataset(name, data=item[()], track_times=False)
+            else:
+                out = dst.create_dataset(
+                    name,
+                    data=item[()],
+                    compression="gzip",
+                    compression_opts=4,
+                    shuffle=True,
+                    chunks=True,
+                    maxshape=item.maxshape,
+                    track_times=False,
+                )
+                for key, value in item.attrs.items():
+                    out.attrs[key] = value
+
+    with h5py.File(source, "r") as src, h5py.File(target, "w", track_order=True) as dst:
+        copy(src, dst)
+
+
+def write_dataset(
+    folder: Path,
+    episodes: Sequence[Episode],
+    observation_space: gym.Space,
+    action_space: gym.Space,
+    manifest: dict[str, Any],
+    single_view: str | None,
+    description: str,
+    env_id: str | None = None,
+) -> None:
+    """Write ``episodes`` as a Minari dataset at ``folder`` (replacing a previous one).
+
+    ``single_view``: store that view's observations as a plain array (the
+    demonstrations); ``None`` stores all recorded views as a dict (evolving data).
+    ``env_id``: a registered id Minari records (``recover_environment``).
+    """
+    import minari
+
+    folder = Path(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".build-", dir=folder.parent) as tmp:
+        root = Path(tmp)
+        dataset_id = f"hoil/{folder.name}-v0"
+        with _minari_root(root), warnings.catch_warnings():
+            # Minari nags about the optional metadata (permalink, e-mail); the
+            # manifest carries hoil's provenance instead.
+            warnings.simplefilter("ignore", UserWarning)
+            minari.create_dataset_from_buffers(
+                dataset_id=dataset_id,
+                buffer=_buffers(episodes, single_view),
+                env=gym.spec(env_id) if env_id else None,
+                observation_space=observation_space,
+                action_space=action_space,
+                algorithm_name=manifest["policy"]["description"],
+                author="hoil",
+                description=description,
+                data_format="hdf5",
+                jpeg_encoding=False,
+            )
+        built = root / "hoil" / f"{folder.name}-v0"
+        raw = built / _DATA_FILE
+        packed = raw.with_suffix(".packed")
+        _recompress(raw, packed)
+        os.replace(packed, raw)
+        files = {str(name): sha256(built / name) for name in (_DATA_FILE, _METADATA_FILE)}
+        atomic_write_text(
+            built / MANIFEST,
+            json.dumps({"format": FORMAT, **manifest, "files": files}, indent=2, sort_keys=True),
+        )
+        if folder.exists():  # replacing: move the old one aside first, then drop it
+            stale = root / "stale"
+            os.replace(folder, stale)
+        os.replace(built, folder)
+
+
+def read_manifest(folder: Path) -> dict[str, Any]:
+    """The manifest of a dataset folder; one-line errors for a missing or bad one."""
+    path = Path(folder) / MANIFEST
+    try:
+        manifest = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise HoilError(f"{folder}: not a hoil dataset (no {MANIFEST})") from None
+    except (OSError, ValueError) as err:
+        raise HoilError(f"{path}: corrupt manifest ({err})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise HoilError(f"{path}: not a {FORMAT} manifest")
+    return manifest
+
+
+def verify_files(folder: Path, manifest: dict[str, Any]) -> None:
+    """Check every file against the manifest's SHA-256 (catches truncation and bit rot)."""
+    for name, digest in manifest.get("files", {}).items():
+        path = Path(folder) / name
+        if not path.is_file():
+            raise HoilError(f"{folder}: corrupt dataset: {name} is missing")
+        if sha256(path) != digest:
+            raise HoilError(
+                f"{folder}: corrupt dataset: {name} does not match its checksum; "
+                "delete the folder (or pass --force) to regenerate it"
+            )
+
+
+def read_episodes(folder: Path) -> list[Any]:
+    """The episodes of a (verified) dataset folder, through Minari's reader."""
+    import minari
+
+    try:
+        dataset = minari.MinariDataset(Path(folder) / "data")
+        return list(dataset.iterate_episodes())
+    except Exception as err:  # h5py / Minari raise many kinds on a damaged file
+        raise HoilError(f"{folder}: unreadable dataset ({type(err).__name__}: {err})") from None

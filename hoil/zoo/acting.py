@@ -1,0 +1,83 @@
+"""The env a zoo policy acts in, and the evaluation of a policy by its true return.
+
+An expert reads ``acts_on`` (see :mod:`hoil.zoo.recipes`): the full observation
+(``"state"``) or one view of its split. Whatever it reads, the env is the
+split's env with the split's wrappers (Atari: no-op starts, frame skip 4), so an
+expert trained here behaves the same when the data module records its views.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+
+from hoil.envs.views import make_paired_env, make_view_env
+from hoil.errors import HoilError
+from hoil.splits import AtariSplit, Split, load_split
+
+Actor = Callable[[np.ndarray, np.random.Generator], np.ndarray]
+"""``(observations (n, *shape), rng) -> actions (n, *action_shape)``."""
+
+
+def make_acting_env(split: str | Split, acts_on: str) -> gym.Env:
+    """One env whose observation is what a policy that ``acts_on`` reads."""
+    split = load_split(split)
+    if acts_on == "state":
+        if isinstance(split, AtariSplit):
+            raise HoilError(f"{split.name}: an Atari expert acts on a view, not on 'state'")
+        make_paired_env(split).close()  # the same version and layout checks
+        return gym.make(split.env_id)
+    if acts_on in ("expert", "learner"):
+        return make_view_env(split, acts_on)
+    raise HoilError(f"acts_on must be 'state', 'expert' or 'learner', got {acts_on!r}")
+
+
+def evaluate(
+    actor: Actor,
+    split: str | Split,
+    acts_on: str,
+    episodes: int,
+    seed: int,
+    max_steps: int | None = None,
+) -> np.ndarray:
+    """True returns of ``episodes`` episodes, shape ``(episodes,)``.
+
+    Episode ``i`` resets with ``seed + i`` and draws its random actions from its
+    own generator seeded ``seed + i``, so its return does not depend on how many
+    episodes run beside it: the first k of 50 re-measure exactly. ``max_steps``
+    truncates an episode (``None``: the env's own time limit).
+    """
+    if episodes < 1:
+        raise HoilError(f"episodes must be >= 1, got {episodes}")
+    returns = np.zeros(episodes)
+    for i in range(episodes):
+        env = make_acting_env(split, acts_on)
+        rng = np.random.default_rng(seed + i)
+        try:
+            env.action_space.seed(seed + i)
+            obs, _ = env.reset(seed=seed + i)
+            steps, done = 0, False
+            while not done:
+                obs, reward, terminated, truncated, _ = env.step(actor(obs[None], rng)[0])
+                returns[i] += float(reward)
+                steps += 1
+                done = terminated or truncated or (max_steps is not None and steps >= max_steps)
+        finally:
+            env.close()
+    return returns
+
+
+def random_actor(split: str | Split, acts_on: str) -> Actor:
+    """A uniformly random policy over the env's action space (the 0 of normalised scores)."""
+    space = make_acting_env(split, acts_on).action_space
+
+    def act(observations: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        n = len(observations)
+        if isinstance(space, gym.spaces.Discrete):
+            return rng.integers(space.n, size=n)
+        assert isinstance(space, gym.spaces.Box)
+        return rng.uniform(space.low, space.high, size=(n, *space.shape)).astype(space.dtype)
+
+    return act

@@ -1,0 +1,191 @@
+"""Pick the expert, pi_1 and the paper-strength expert from training runs; measure; ship.
+
+From the evaluated checkpoints of one or more runs of a family
+(:mod:`hoil.zoo.train`):
+
+- **expert**: the checkpoint with the highest evaluation return;
+- **pi1**: a checkpoint of the expert's own run whose normalised return
+  ``(R - R_random) / (R_expert - R_random)`` is closest to 0.35 within [0.2, 0.5]
+  (non-optimal, yet its behaviour overlaps the expert's);
+- **paper** (MuJoCo): the checkpoint of the same run whose return is closest to
+  the paper's expert (supplement Table 1), to reproduce the paper's setting.
+
+Each is then re-measured over 50 episodes from seeds no training evaluation used,
+beside a uniformly random policy, and written with a card to the zoo folder.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hoil.errors import HoilError
+from hoil.io import atomic_write_text
+from hoil.splits import AtariSplit, load_split
+from hoil.versions import versions
+from hoil.zoo.acting import evaluate, random_actor
+from hoil.zoo.policy import ZooPolicy
+from hoil.zoo.shipped import zoo_dir
+from hoil.zoo.train import evaluations_of
+
+EXPORT_SEED = 2_000_000
+"""Card episodes start from seeds EXPORT_SEED + i (training evaluated from 1,000,000)."""
+PI1_RANGE = (0.2, 0.5)
+PI1_TARGET = 0.35
+PAPER_EXPERT_RETURN = {
+    "Hopper": 709.96,
+    "Humanoid": 539.20,
+    "Reacher": -8.99,
+    "Swimmer": 52.24,
+    "Walker2d": 929.97,
+}
+"""The paper's expert returns (supplement Table 1), MuJoCo."""
+ATARI_EVAL_MAX_STEPS = 27_000
+
+
+def _normalised(value: float, random: float, expert: float) -> float:
+    return (value - random) / (expert - random)
+
+
+def choose_roles(
+    best: dict[str, Any],
+    own_run: list[dict[str, Any]],
+    r_random: float,
+    r_expert: float,
+    family: str,
+) -> dict[str, dict[str, Any]]:
+    """``{role: candidate}``: the expert, pi_1 and (MuJoCo) the paper-strength checkpoint.
+
+    Candidates are evaluation rows (``step``, ``mean``) of the expert's run;
+    ``r_random`` and ``r_expert`` are the measured returns that normalise them.
+    """
+
+    def closeness(c: dict[str, Any]) -> tuple[int, float]:
+        """Inside the pi_1 range first, then nearest the target."""
+        score = _normalised(c["mean"], r_random, r_expert)
+        inside = PI1_RANGE[0] <= score <= PI1_RANGE[1]
+        return (0 if inside else 1, abs(score - PI1_TARGET))
+
+    chosen = {"expert": best, "pi1": min(own_run, key=closeness)}
+    if family in PAPER_EXPERT_RETURN:
+        target = PAPER_EXPERT_RETURN[family]
+        chosen["paper"] = min(own_run, key=lambda c: abs(c["mean"] - target))
+    return chosen
+
+
+def _measure(actor: Any, split: Any, acts_on: str, episodes: int) -> dict[str, Any]:
+    started = time.monotonic()
+    max_steps = ATARI_EVAL_MAX_STEPS if isinstance(split, AtariSplit) else None
+    returns = evaluate(actor, split, acts_on, episodes, EXPORT_SEED, max_steps)
+    return {
+        "return_mean": float(returns.mean()),
+        "return_std": float(returns.std()),
+        "returns": [round(float(r), 6) for r in returns],
+        "eval_wall_s": round(time.monotonic() - started, 1),
+    }
+
+
+def export(
+    split_name: str,
+    run_dirs: list[Path],
+    into: Path | None = None,
+    episodes: int = 50,
+    log: Any = print,
+) -> dict[str, Any]:
+    """Choose, measure and ship the family's policies; returns the card."""
+    split = load_split(split_name)
+    if not run_dirs:
+        raise HoilError("export needs at least one --run folder")
+    candidates = []
+    for run_dir in run_dirs:
+        config = json.loads((Path(run_dir) / "config.json").read_text())
+        if config["split"] != split.name:
+            raise HoilError(f"{run_dir}: a run of {config['split']}, not {split.name}")
+        for row in evaluations_of(run_dir):
+            candidates.append({"run": Path(run_dir), "config": config, **row})
+    best = max(candidates, key=lambda c: c["mean"])
+    own_run = [c for c in candidates if c["run"] == best["run"]]
+
+    def load(c: dict[str, Any]) -> ZooPolicy:
+        return ZooPolicy.load(c["run"] / "candidates" / f"step_{c['step']}.npz")
+
+    expert_policy = load(best)
+    acts_on = expert_policy.acts_on
+    log(f"{split.name}: measuring random and expert (step {best['step']}) over {episodes} episodes")
+    random = _measure(random_actor(split, acts_on), split, acts_on, episodes)
+    expert = _measure(expert_policy.act, split, acts_on, episodes)
+    r_random, r_expert = random["return_mean"], expert["return_mean"]
+
+    chosen = choose_roles(best, own_run, r_random, r_expert, split.family)
+    policies: dict[str, Any] = {}
+    for role, c in chosen.items():
+        measured = expert if role == "expert" else None
+        if measured is None:
+            log(f"{split.name}: measuring {role} (step {c['step']})")
+            measured = _measure(load(c).act, split, acts_on, episodes)
+        policies[role] = {
+            "file": f"{role}.npz",
+            "step": int(c["step"]),
+            "train_wall_s": c["wall_s"],
+            "checkpoint_eval_mean": c["mean"],
+            **measured,
+            "normalised": round(_normalised(measured["return_mean"], r_random, r_expert), 4),
+        }
+    policies["random"] = {**random, "normalised": 0.0}
+
+    config = best["config"]
+    family = split.family
+    state = json.loads((best["run"] / "state.json").read_text())
+    card = {
+        "env_id": split.env_id,
+        "split": split.name,
+        "family": family,
+        "algorithm": "PPO",
+        "acts_on": acts_on,
+        "deterministic": expert_policy.header.deterministic,
+        "recipe": config["recipe"],
+        "seed": config["seed"],
+        "run_steps": state["step"],
+        "run_wall_s": state["wall_s"],
+        "episodes": episodes,
+        "eval_seed": EXPORT_SEED,
+        "policies": policies,
+        "paper_expert_return": PAPER_EXPERT_RETURN.get(family),
+        "reproduce": (
+            f"hoil zoo train {family} --seed {config['seed']} && "
+            f"hoil zoo export {family} --run <cache>/zoo/runs/{split.name}-seed{config['seed']}"
+        ),
+        "versions": versions(),
+        "date": time.strftime("%Y-%m-%d"),
+    }
+    target_dir = (into or zoo_dir()) / split.name
+    target_dir.mkdir(parents=True, exist_ok=True)
+    for role, c in chosen.items():
+        shutil.copyfile(
+            c["run"] / "candidates" / f"step_{c['step']}.npz", target_dir / f"{role}.npz"
+        )
+    atomic_write_text(target_dir / "card.json", json.dumps(card, indent=2) + "\n")
+    log(
+        f"{split.name}: expert {r_expert:.1f}, pi1 {policies['pi1']['return_mean']:.1f} "
+        f"({policies['pi1']['normalised']:.2f}), random {r_random:.1f} -> {target_dir}"
+    )
+    return card
+
+
+def remeasure(split_name: str, role: str, episodes: int, zoo: Path | None = None) -> np.ndarray:
+    """Returns of the first ``episodes`` card episodes of a shipped policy (for the tests)."""
+    split = load_split(split_name)
+    root = zoo or zoo_dir()
+    if role == "random":
+        card = json.loads((root / split.name / "card.json").read_text())
+        actor, acts_on = random_actor(split, card["acts_on"]), card["acts_on"]
+    else:
+        policy = ZooPolicy.load(root / split.name / f"{role}.npz")
+        actor, acts_on = policy.act, policy.acts_on
+    max_steps = ATARI_EVAL_MAX_STEPS if isinstance(split, AtariSplit) else None
+    return evaluate(actor, split, acts_on, episodes, EXPORT_SEED, max_steps)

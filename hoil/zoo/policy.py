@@ -1,0 +1,182 @@
+"""A trained actor in a small, self-contained file: the zoo's policy format.
+
+A zoo policy is one ``.npz``: the observation normaliser of training (VecNormalize's
+running mean and variance), the actor's weights (SB3 ``ActorCriticPolicy``:
+``mlp_extractor.policy_net`` then ``action_net``, plus ``log_std`` for continuous
+actions) and a JSON header. The critic and the optimiser state are left out:
+acting needs neither, and the file is a few hundred kB instead of megabytes.
+
+Example::
+
+    >>> policy = ZooPolicy.load(path)            # doctest: +SKIP
+    >>> actions = policy.act(obs_batch, rng)     # (n, *obs_shape) -> (n, *action_shape)
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from hoil.errors import HoilError
+from hoil.io import atomic_write
+
+FORMAT = "hoil-zoo-policy/1"
+_ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
+
+
+@dataclass(frozen=True)
+class PolicyHeader:
+    """What a policy file says about itself."""
+
+    env_id: str
+    split: str
+    acts_on: str
+    """``"state"`` (full env observation), ``"expert"`` or ``"learner"`` view."""
+    action: str
+    """``"box"`` (continuous, clipped to ``[low, high]``) or ``"discrete"``."""
+    activation: str
+    deterministic: bool
+    obs_clip: float
+    obs_epsilon: float
+    step: int
+    """Env steps of training when this actor was saved."""
+
+
+class ZooPolicy:
+    """An actor that maps a batch of raw observations to a batch of actions."""
+
+    def __init__(self, header: PolicyHeader, arrays: dict[str, np.ndarray]) -> None:
+        self.header = header
+        self._mean = torch.as_tensor(arrays["obs_mean"], dtype=torch.float64)
+        self._std = torch.sqrt(
+            torch.as_tensor(arrays["obs_var"], dtype=torch.float64) + header.obs_epsilon
+        )
+        layers: list[nn.Module] = []
+        n_hidden = sum(1 for key in arrays if key.startswith("hidden_") and key.endswith("_w"))
+        for i in range(n_hidden):
+            layers += [_linear(arrays[f"hidden_{i}_w"], arrays[f"hidden_{i}_b"])]
+            layers += [_ACTIVATIONS[header.activation]()]
+        layers.append(_linear(arrays["head_w"], arrays["head_b"]))
+        self._net = nn.Sequential(*layers).eval()
+        self._log_std = torch.as_tensor(arrays["log_std"]) if "log_std" in arrays else None
+        self._low = arrays.get("action_low")
+        self._high = arrays.get("action_high")
+        self._arrays = arrays
+
+    # ------------------------------------------------------------------ acting
+
+    @property
+    def acts_on(self) -> str:
+        return self.header.acts_on
+
+    @property
+    def observation_shape(self) -> tuple[int, ...]:
+        return tuple(self._arrays["obs_mean"].shape)
+
+    @torch.no_grad()
+    def act(
+        self,
+        observations: np.ndarray,
+        rng: np.random.Generator | None = None,
+        deterministic: bool | None = None,
+    ) -> np.ndarray:
+        """Actions for ``observations`` of shape ``(n, *observation_shape)``.
+
+        ``deterministic`` defaults to the header's choice; sampling draws from
+        ``rng`` only, so a seeded generator gives the same actions every time.
+        """
+        greedy = self.header.deterministic if deterministic is None else deterministic
+        obs = torch.as_tensor(np.asarray(observations), dtype=torch.float64)
+        if obs.shape[1:] != self.observation_shape:
+            raise HoilError(
+                f"policy for {self.header.env_id} ({self.acts_on}) reads observations of "
+                f"shape {self.observation_shape}, got {tuple(obs.shape[1:])}"
+            )
+        clip = self.header.obs_clip
+        normed = torch.clamp((obs - self._mean) / self._std, -clip, clip).float()
+        out = self._net(normed).numpy()
+        if self.header.action == "discrete":
+            if greedy:
+                return out.argmax(axis=1)
+            rng = _need(rng)
+            probs = np.exp(out - out.max(axis=1, keepdims=True))
+            probs /= probs.sum(axis=1, keepdims=True)
+            u = rng.random((len(probs), 1))
+            return np.minimum((probs.cumsum(axis=1) < u).sum(axis=1), probs.shape[1] - 1)
+        if not greedy:
+            assert self._log_std is not None
+            out = out + np.exp(self._log_std.numpy()) * _need(rng).standard_normal(out.shape)
+        return np.clip(out, self._low, self._high).astype(np.float32)
+
+    # ------------------------------------------------------------------ files
+
+    @classmethod
+    def from_sb3(cls, model: Any, obs_rms: Any, header: PolicyHeader) -> ZooPolicy:
+        """Extract the actor of an SB3 PPO ``model`` with VecNormalize stats ``obs_rms``."""
+        policy = model.policy
+        arrays: dict[str, np.ndarray] = {
+            "obs_mean": np.asarray(obs_rms.mean, dtype=np.float64),
+            "obs_var": np.asarray(obs_rms.var, dtype=np.float64),
+        }
+        linears = [m for m in policy.mlp_extractor.policy_net if isinstance(m, nn.Linear)]
+        for i, layer in enumerate(linears):
+            arrays[f"hidden_{i}_w"] = layer.weight.detach().cpu().numpy().copy()
+            arrays[f"hidden_{i}_b"] = layer.bias.detach().cpu().numpy().copy()
+        arrays["head_w"] = policy.action_net.weight.detach().cpu().numpy().copy()
+        arrays["head_b"] = policy.action_net.bias.detach().cpu().numpy().copy()
+        if header.action == "box":
+            arrays["log_std"] = policy.log_std.detach().cpu().numpy().copy()
+            arrays["action_low"] = np.asarray(model.action_space.low, dtype=np.float32)
+            arrays["action_high"] = np.asarray(model.action_space.high, dtype=np.float32)
+        return cls(header, arrays)
+
+    def save(self, path: Path) -> None:
+        """Write the policy atomically (compressed ``.npz``)."""
+        header = json.dumps({"format": FORMAT, **self.header.__dict__}, sort_keys=True)
+
+        def write(handle: Any) -> None:
+            buffer = io.BytesIO()
+            np.savez_compressed(buffer, header=np.array(header), **self._arrays)
+            handle.write(buffer.getvalue())
+
+        atomic_write(Path(path), write)
+
+    @classmethod
+    def load(cls, path: Path) -> ZooPolicy:
+        """Read a policy file; a missing or damaged file is a one-line error."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {key: data[key] for key in data.files}
+            raw = json.loads(str(arrays.pop("header")))
+        except FileNotFoundError:
+            raise HoilError(f"{path}: no such policy file") from None
+        except (OSError, ValueError, KeyError) as err:
+            raise HoilError(f"{path}: not a readable zoo policy ({err})") from None
+        if raw.pop("format", None) != FORMAT:
+            raise HoilError(f"{path}: not a {FORMAT} file")
+        try:
+            return cls(PolicyHeader(**raw), arrays)
+        except (TypeError, KeyError) as err:
+            raise HoilError(f"{path}: incomplete zoo policy ({err})") from None
+
+
+def _linear(weight: np.ndarray, bias: np.ndarray) -> nn.Linear:
+    layer = nn.Linear(weight.shape[1], weight.shape[0])
+    with torch.no_grad():
+        layer.weight.copy_(torch.as_tensor(weight))
+        layer.bias.copy_(torch.as_tensor(bias))
+    return layer
+
+
+def _need(rng: np.random.Generator | None) -> np.random.Generator:
+    if rng is None:
+        raise HoilError("a stochastic policy needs an rng (numpy Generator) to sample from")
+    return rng

@@ -1,0 +1,138 @@
+"""Training recipes of the zoo's experts: one PPO configuration per env family.
+
+Why PPO everywhere: on this project's reference machine (2 CPU cores) SB3's SAC
+runs at about 65 env steps/s on Hopper, PPO with 8 sub-envs at about 2,300; PPO
+with a few million steps reaches the experts the zoo needs in tens of minutes.
+The starting points are the CleanRL / SB3 defaults for MuJoCo (64x64 tanh, GAE,
+observation and reward normalisation, a linearly annealed learning rate) and the
+PPO Atari settings (128 steps x 8 envs, 4 epochs, clip 0.1, entropy 0.01).
+
+What an expert acts on (``acts_on``) is part of the recipe:
+
+- ``"state"``: the env's full observation (MuJoCo). The expert is the data
+  source; what HOIL records of it is its expert view O_E only.
+- ``"learner"``: the learner view (Atari RAM). A CNN on pixels trains at about
+  200 steps/s here, an MLP on RAM at thousands; the demonstrations are still
+  recorded in the pixel view O_E.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from hoil.errors import HoilError
+
+ActsOn = Literal["state", "learner", "expert"]
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """How to train one family's expert (SB3 PPO)."""
+
+    family: str
+    """Split family, e.g. ``"Hopper"``; the env version is the split's."""
+    total_steps: int
+    """Env steps of the whole run."""
+    acts_on: ActsOn = "state"
+    """Which observation the expert's policy reads (see the module docstring)."""
+    n_envs: int = 8
+    """Sub-envs stepped together (DummyVecEnv): batches the policy's forward pass."""
+    ppo: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of ``stable_baselines3.PPO`` (``learning_rate`` is the
+    initial value of a linear decay to 0)."""
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden sizes of the actor and of the critic (separate networks)."""
+    activation: Literal["tanh", "relu"] = "tanh"
+    log_std_init: float = 0.0
+    normalize_reward: bool = True
+    checkpoint_every: int = 100_000
+    """Env steps between checkpoints (each is evaluated and kept as a candidate
+    for pi_1 and the paper-strength expert)."""
+    eval_episodes: int = 5
+    """Episodes of the deterministic evaluation at each checkpoint."""
+    deterministic: bool = True
+    """Whether the shipped policies act greedily (MuJoCo) or sample (Atari, where
+    a greedy policy can loop without acting)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "family": self.family,
+            "algorithm": "PPO",
+            "total_steps": self.total_steps,
+            "acts_on": self.acts_on,
+            "n_envs": self.n_envs,
+            "ppo": dict(self.ppo),
+            "net_arch": list(self.net_arch),
+            "activation": self.activation,
+            "log_std_init": self.log_std_init,
+            "normalize_observation": True,
+            "normalize_reward": self.normalize_reward,
+            "learning_rate_schedule": "linear to 0",
+            "checkpoint_every": self.checkpoint_every,
+            "eval_episodes": self.eval_episodes,
+            "deterministic": self.deterministic,
+        }
+
+
+_MUJOCO_PPO: dict[str, Any] = {
+    "n_steps": 256,  # x 8 envs = 2048 samples per update
+    "batch_size": 64,
+    "n_epochs": 10,
+    "learning_rate": 3e-4,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "vf_coef": 0.5,
+    "max_grad_norm": 0.5,
+}
+
+_ATARI_RAM_PPO: dict[str, Any] = {
+    "n_steps": 128,
+    "batch_size": 256,
+    "n_epochs": 4,
+    "learning_rate": 2.5e-4,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.1,
+    "ent_coef": 0.01,
+    "vf_coef": 0.5,
+    "max_grad_norm": 0.5,
+}
+
+RECIPES: dict[str, Recipe] = {
+    recipe.family: recipe
+    for recipe in (
+        Recipe("Hopper", total_steps=1_500_000, ppo=_MUJOCO_PPO),
+        Recipe("Walker2d", total_steps=1_500_000, ppo=_MUJOCO_PPO),
+        # Swimmer's reward is a slow drift: a discount near 1 is what makes PPO
+        # find the swimming gait (rl-zoo3 uses 0.9999 as well).
+        Recipe("Swimmer", total_steps=1_000_000, ppo={**_MUJOCO_PPO, "gamma": 0.9999}),
+        Recipe("Reacher", total_steps=1_000_000, ppo=_MUJOCO_PPO, checkpoint_every=50_000),
+        Recipe("Humanoid", total_steps=2_000_000, ppo=_MUJOCO_PPO, net_arch=(256, 256)),
+        *(
+            Recipe(
+                game,
+                total_steps=2_000_000,
+                acts_on="learner",
+                ppo=_ATARI_RAM_PPO,
+                activation="relu",
+                net_arch=(256, 256),
+                eval_episodes=3,
+                deterministic=False,
+            )
+            for game in ("Qbert", "ChopperCommand", "Kangaroo")
+        ),
+    )
+}
+
+
+def recipe_for(family: str) -> Recipe:
+    """The recipe of ``family`` (``"Hopper"``); one-line error for an unknown one."""
+    try:
+        return RECIPES[family]
+    except KeyError:
+        raise HoilError(
+            f"no zoo recipe for {family!r}; known: {', '.join(sorted(RECIPES))}"
+        ) from None

@@ -1,0 +1,91 @@
+"""The policies shipped inside the package, and their cards.
+
+``hoil/zoo/policies/<split>/`` holds ``expert.npz``, ``pi1.npz``, ``paper.npz``
+(MuJoCo: the checkpoint of the expert's run closest to the paper's expert) and
+``card.json``. Set ``HOIL_ZOO`` to a folder of the same layout to use other ones.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from hoil.errors import HoilError
+
+ROLES = ("expert", "pi1", "paper")
+ZOO_ENV = "HOIL_ZOO"
+
+
+def zoo_dir() -> Path:
+    """``$HOIL_ZOO`` if set, else the package's own ``hoil/zoo/policies``."""
+    if os.environ.get(ZOO_ENV):
+        return Path(os.environ[ZOO_ENV]).expanduser()
+    return Path(__file__).parent / "policies"
+
+
+def policy_path(split_name: str, role: str) -> Path:
+    """The file of ``role`` (expert, pi1, paper) for a split; one-line error if absent."""
+    if role not in ROLES:
+        raise HoilError(f"zoo role must be one of {', '.join(ROLES)}, got {role!r}")
+    path = zoo_dir() / split_name / f"{role}.npz"
+    if not path.is_file():
+        family = split_name.split("-v")[0]
+        raise HoilError(
+            f"no {role} policy for {split_name} in {zoo_dir()}; "
+            f"train one: hoil zoo train {family} && hoil zoo export {family}"
+        )
+    return path
+
+
+def read_card(split_name: str) -> dict[str, Any]:
+    path = zoo_dir() / split_name / "card.json"
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise HoilError(f"no zoo card for {split_name} in {zoo_dir()}") from None
+    except (OSError, ValueError) as err:
+        raise HoilError(f"{path}: unreadable card ({err})") from None
+
+
+def shipped_splits() -> list[str]:
+    """Split names that have a card in the zoo folder."""
+    root = zoo_dir()
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if (p / "card.json").is_file())
+
+
+def cards_table() -> str:
+    """The cards as a text table (``hoil zoo list``)."""
+    rows = [
+        ("env", "algo", "acts on", "steps", "expert", "pi_1 (norm.)", "paper (norm.)", "random")
+    ]
+    for name in shipped_splits():
+        card = read_card(name)
+        p = card["policies"]
+
+        def cell(role: str, p: dict[str, Any] = p) -> str:
+            if role not in p:
+                return "-"
+            entry = p[role]
+            text = f"{entry['return_mean']:.1f} +- {entry['return_std']:.1f}"
+            return text + (f" ({entry['normalised']:.2f})" if role in ("pi1", "paper") else "")
+
+        rows.append(
+            (
+                name,
+                card["algorithm"],
+                card["acts_on"],
+                f"{p['expert']['step']:,}",
+                cell("expert"),
+                cell("pi1"),
+                cell("paper"),
+                cell("random"),
+            )
+        )
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    return "\n".join(
+        "  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in rows
+    )

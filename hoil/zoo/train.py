@@ -1,0 +1,262 @@
+"""Train a zoo expert with SB3 PPO: resumable, checkpointed, every checkpoint evaluated.
+
+A run folder holds::
+
+    config.json          the recipe, seed, versions and the command
+    state.json           the latest complete checkpoint (written last, atomically)
+    checkpoints/step_N/  model.zip + vecnormalize.pkl of that checkpoint (the two latest)
+    candidates/step_N.npz  the actor of every checkpoint (:class:`ZooPolicy`)
+    evaluations.json     the evaluation of every checkpoint (true return, fixed seeds)
+    progress-N.csv       SB3's training log of the segment that started at step N
+
+Kill the process at any moment and run the same command again: it continues from
+the checkpoint ``state.json`` names. (The continuation is a valid PPO run with the
+same recipe, not a bit-exact replay of the uninterrupted one: the rollout under
+way when the process died is collected again.) :mod:`hoil.zoo.export` then picks
+the expert, pi_1 and the paper-strength checkpoint from ``candidates/``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from hoil.errors import HoilError
+from hoil.io import atomic_write_text
+from hoil.splits import AtariSplit, load_split
+from hoil.versions import versions
+from hoil.zoo.acting import evaluate, make_acting_env
+from hoil.zoo.policy import PolicyHeader, ZooPolicy
+from hoil.zoo.recipes import Recipe, recipe_for
+
+EVAL_SEED = 1_000_000
+"""Evaluation episodes start from seeds EVAL_SEED + i: disjoint from training's."""
+
+
+class LinearSchedule:
+    """``initial * progress_remaining``: SB3's learning-rate schedule, picklable."""
+
+    def __init__(self, initial: float) -> None:
+        self.initial = initial
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.initial * progress_remaining
+
+
+@dataclass(frozen=True)
+class TrainRun:
+    """One expert training run."""
+
+    split: str
+    """Split name (``"Hopper"``, ``"Hopper-v5"``); the recipe is its family's."""
+    seed: int
+    out_dir: Path
+    total_steps: int | None = None
+    """Override of the recipe's ``total_steps`` (short runs, tests)."""
+    checkpoint_every: int | None = None
+    """Override of the recipe's ``checkpoint_every``."""
+    threads: int = 1
+    """torch threads; 1 lets two runs share two cores without contention."""
+
+    def recipe(self) -> Recipe:
+        return recipe_for(load_split(self.split).family)
+
+
+def _header(run: TrainRun, recipe: Recipe, action_kind: str, step: int) -> PolicyHeader:
+    split = load_split(run.split)
+    return PolicyHeader(
+        env_id=split.env_id,
+        split=split.name,
+        acts_on=recipe.acts_on,
+        action=action_kind,
+        activation=recipe.activation,
+        deterministic=recipe.deterministic,
+        obs_clip=10.0,
+        obs_epsilon=1e-8,
+        step=step,
+    )
+
+
+def _make_vec_env(run: TrainRun, recipe: Recipe, seed: int) -> Any:
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    split = load_split(run.split)
+    venv = DummyVecEnv(
+        [lambda: Monitor(make_acting_env(split, recipe.acts_on)) for _ in range(recipe.n_envs)]
+    )
+    venv.seed(seed)
+    return venv
+
+
+def _identity(config: dict[str, Any]) -> dict[str, Any]:
+    """The parts of a run's config that must not change on resume (its length may)."""
+    recipe = {k: v for k, v in config.get("recipe", {}).items() if k != "total_steps"}
+    keep = ("split", "seed", "checkpoint_every")
+    return {**{k: config.get(k) for k in keep}, "recipe": recipe}
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise HoilError(f"{path}: unreadable ({err})") from None
+
+
+def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
+    """Train (or continue) ``run``; returns the final state (step, wall time, last eval)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(run.threads)
+    recipe = run.recipe()
+    total = run.total_steps or recipe.total_steps
+    every = run.checkpoint_every or recipe.checkpoint_every
+    out = Path(run.out_dir)
+    config = {
+        "split": load_split(run.split).name,
+        "seed": run.seed,
+        "total_steps": total,
+        "checkpoint_every": every,
+        "recipe": recipe.to_dict(),
+    }
+    config_path = out / "config.json"
+    if config_path.exists():
+        previous = _read_json(config_path)
+        if _identity(previous) != _identity(config):
+            raise HoilError(
+                f"{out}: holds a run with another configuration; use a new --out folder"
+            )
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(
+            config_path,
+            json.dumps({**config, "command": " ".join(sys.argv), "versions": versions()}, indent=2),
+        )
+
+    state_path = out / "state.json"
+    state = _read_json(state_path) if state_path.exists() else {"step": 0, "wall_s": 0.0}
+    evaluations = (
+        [e for e in _read_json(out / "evaluations.json") if e["step"] <= state["step"]]
+        if state["step"]
+        else []
+    )
+    if state["step"] >= total:
+        log(f"{out}: already trained to {state['step']} steps")
+        return state
+
+    venv = _make_vec_env(run, recipe, seed=run.seed + state["step"])
+    if state["step"]:
+        ckpt = out / state["checkpoint"]
+        venv = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), venv)
+        model = PPO.load(ckpt / "model.zip", env=venv, device="cpu")
+        log(f"{out}: resuming at step {state['step']}")
+    else:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=recipe.normalize_reward)
+        ppo = dict(recipe.ppo)
+        model = PPO(
+            "MlpPolicy",
+            venv,
+            learning_rate=LinearSchedule(ppo.pop("learning_rate")),
+            seed=run.seed,
+            device="cpu",
+            policy_kwargs={
+                "net_arch": {"pi": list(recipe.net_arch), "vf": list(recipe.net_arch)},
+                "activation_fn": {"tanh": nn.Tanh, "relu": nn.ReLU}[recipe.activation],
+                "log_std_init": recipe.log_std_init,
+            },
+            **ppo,
+        )
+    model.set_logger(configure(str(out / f"progress-{state['step']}"), ["csv"]))
+    action_kind = "discrete" if hasattr(venv.action_space, "n") else "box"
+    split = load_split(run.split)
+    max_eval_steps = 27_000 if isinstance(split, AtariSplit) else None
+    started = time.monotonic()
+    wall_before = float(state["wall_s"])
+
+    def checkpoint(step: int) -> None:
+        nonlocal state
+        header = _header(run, recipe, action_kind, step)
+        actor = ZooPolicy.from_sb3(model, venv.obs_rms, header)
+        (out / "candidates").mkdir(exist_ok=True)
+        actor.save(out / "candidates" / f"step_{step}.npz")
+        returns = evaluate(
+            actor.act, split, recipe.acts_on, recipe.eval_episodes, EVAL_SEED, max_eval_steps
+        )
+        name = f"checkpoints/step_{step}"
+        ckpt = out / name
+        if ckpt.exists():
+            shutil.rmtree(ckpt)
+        ckpt.mkdir(parents=True)
+        model.save(ckpt / "model.zip")
+        venv.save(str(ckpt / "vecnormalize.pkl"))
+        wall = wall_before + time.monotonic() - started
+        evaluations.append(
+            {
+                "step": step,
+                "mean": float(returns.mean()),
+                "std": float(returns.std()),
+                "returns": returns.tolist(),
+                "wall_s": round(wall, 1),
+            }
+        )
+        atomic_write_text(out / "evaluations.json", json.dumps(evaluations, indent=1))
+        previous = state.get("checkpoint")
+        state = {"step": step, "wall_s": round(wall, 1), "checkpoint": name}
+        atomic_write_text(state_path, json.dumps(state, indent=2))
+        if previous and previous != name:  # keep this and the one before it
+            for old in (out / "checkpoints").iterdir():
+                if old.name not in (Path(name).name, Path(previous).name):
+                    shutil.rmtree(old, ignore_errors=True)
+        log(
+            f"{split.name} seed {run.seed}: step {step:>9,}  return "
+            f"{returns.mean():9.2f} +- {returns.std():7.2f}  wall {wall / 60:6.1f} min"
+        )
+
+    class Checkpoints(BaseCallback):
+        """Checkpoint after the update that crosses each multiple of ``every``."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.next = (state["step"] // every + 1) * every
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_start(self) -> None:
+            # Called after the previous update: the policy and normaliser agree.
+            if self.num_timesteps >= self.next:
+                checkpoint(self.num_timesteps)
+                self.next = (self.num_timesteps // every + 1) * every
+
+    if state["step"] == 0:
+        checkpoint(0)  # the untrained policy is a candidate too (pi_1 floor)
+    model.learn(
+        total_timesteps=total - state["step"],
+        callback=Checkpoints(),
+        reset_num_timesteps=False,
+        progress_bar=False,
+    )
+    if model.num_timesteps > state["step"]:
+        checkpoint(model.num_timesteps)
+    venv.close()
+    return {**state, "evaluation": evaluations[-1]}
+
+
+def evaluations_of(run_dir: Path) -> list[dict[str, Any]]:
+    """The evaluation rows of a run folder (one per checkpoint)."""
+    path = Path(run_dir) / "evaluations.json"
+    if not path.exists():
+        raise HoilError(f"{run_dir}: no evaluations.json; is it a zoo training run?")
+    rows = _read_json(path)
+    return sorted(rows, key=lambda row: row["step"])

@@ -1,0 +1,160 @@
+"""The zoo: policy files, resumable training, the choice of pi_1, and the shipped cards."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hoil.cli import main
+from hoil.errors import HoilError
+from hoil.splits import list_splits
+from hoil.testing import random_zoo_policy
+from hoil.zoo.export import choose_roles, export, remeasure
+from hoil.zoo.policy import ZooPolicy
+from hoil.zoo.recipes import RECIPES, recipe_for
+from hoil.zoo.shipped import ROLES, read_card, shipped_splits, zoo_dir
+from hoil.zoo.train import TrainRun, train
+
+FAMILIES = {"Hopper", "Swimmer", "Reacher", "Walker2d", "Humanoid", "Qbert", "ChopperCommand",
+            "Kangaroo"}  # fmt: skip
+
+
+def test_every_family_has_a_recipe() -> None:
+    assert set(RECIPES) == FAMILIES
+    assert {s.family for s in list_splits()} == FAMILIES
+    with pytest.raises(HoilError, match="no zoo recipe for 'Pong'"):
+        recipe_for("Pong")
+
+
+def test_policy_file_round_trip_and_errors(tmp_path: Path) -> None:
+    policy = random_zoo_policy("Hopper-v5", "state", seed=3)
+    policy.save(tmp_path / "p.npz")
+    loaded = ZooPolicy.load(tmp_path / "p.npz")
+    obs = np.random.default_rng(0).normal(size=(5, 11))
+    np.testing.assert_array_equal(policy.act(obs), loaded.act(obs))
+    a = loaded.act(obs, np.random.default_rng(1), deterministic=False)
+    b = loaded.act(obs, np.random.default_rng(1), deterministic=False)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, loaded.act(obs))
+    with pytest.raises(HoilError, match="reads observations of shape"):
+        loaded.act(obs[:, :6])
+    with pytest.raises(HoilError, match="needs an rng"):
+        loaded.act(obs, deterministic=False)
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(HoilError, match="not a readable zoo policy"):
+        ZooPolicy.load(tmp_path / "bad.npz")
+    with pytest.raises(HoilError, match="no such policy file"):
+        ZooPolicy.load(tmp_path / "missing.npz")
+
+
+def test_training_checkpoints_resume_and_extract_the_sb3_actor(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    run = TrainRun("Hopper", seed=0, out_dir=tmp_path, total_steps=2048, checkpoint_every=2048)
+    first = train(run, log=lambda _: None)
+    assert first["step"] == 2048
+    longer = TrainRun("Hopper", 0, tmp_path, total_steps=4096, checkpoint_every=2048)
+    second = train(longer, log=lambda _: None)
+    assert second["step"] == 4096
+    steps = [row["step"] for row in json.loads((tmp_path / "evaluations.json").read_text())]
+    assert steps == [0, 2048, 4096]  # nothing lost, nothing duplicated on resume
+    assert sorted(p.name for p in (tmp_path / "candidates").iterdir()) == [
+        "step_0.npz", "step_2048.npz", "step_4096.npz"]  # fmt: skip
+    # The shipped actor acts exactly as SB3's deterministic predict does.
+    ckpt = tmp_path / second["checkpoint"]
+    venv = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), DummyVecEnv([lambda: _hopper()]))
+    model = PPO.load(ckpt / "model.zip", device="cpu")
+    obs = np.random.default_rng(0).normal(size=(16, 11))
+    expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+    actor = ZooPolicy.load(tmp_path / "candidates" / "step_4096.npz")
+    np.testing.assert_allclose(actor.act(obs), expected, atol=1e-5)
+    other = TrainRun("Hopper", seed=1, out_dir=tmp_path, total_steps=2048)
+    with pytest.raises(HoilError, match="holds a run with another configuration"):
+        train(other, log=lambda _: None)
+
+
+def _hopper() -> Any:
+    import gymnasium as gym
+
+    return gym.make("Hopper-v5")
+
+
+def test_pi1_is_the_checkpoint_nearest_0_35_inside_the_range() -> None:
+    rows = [{"step": i, "mean": m} for i, m in enumerate([10.0, 25.0, 48.0, 60.0, 110.0])]
+    # random 10, expert 110: normalised 0, 0.15, 0.38, 0.5, 1.0
+    chosen = choose_roles(rows[-1], rows, 10.0, 110.0, "Swimmer")
+    assert chosen["pi1"]["step"] == 2
+    assert chosen["paper"]["step"] == 2  # 48 is nearest the paper's 52.24
+    # Nothing inside [0.2, 0.5]: the nearest to 0.35 outside it.
+    sparse = [rows[0], rows[1], rows[-1]]
+    assert choose_roles(rows[-1], sparse, 10.0, 110.0, "Qbert")["pi1"]["step"] == 1
+    assert "paper" not in choose_roles(rows[-1], sparse, 10.0, 110.0, "Qbert")
+
+
+def test_export_ships_files_whose_returns_re_measure(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    run = TrainRun("Swimmer", 0, run_dir, total_steps=4096, checkpoint_every=2048)
+    train(run, log=lambda _: None)
+    card = export("Swimmer", [run_dir], into=tmp_path / "zoo", episodes=2, log=lambda _: None)
+    assert set(card["policies"]) == {"expert", "pi1", "paper", "random"}
+    for role in ("expert", "pi1", "paper", "random"):
+        if role != "random":
+            assert (tmp_path / "zoo" / "Swimmer-v5" / f"{role}.npz").is_file()
+        again = remeasure("Swimmer", role, 2, zoo=tmp_path / "zoo")
+        np.testing.assert_allclose(again, card["policies"][role]["returns"], rtol=1e-6)
+    assert card["reproduce"].startswith("hoil zoo train Swimmer --seed 0")
+    assert json.loads((tmp_path / "zoo" / "Swimmer-v5" / "card.json").read_text()) == card
+
+
+def test_cli_zoo_errors_are_one_line(capsys: pytest.CaptureFixture) -> None:
+    assert main(["zoo", "train", "Pong"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("hoil: error: ") and "\n" not in err
+
+
+# ------------------------------------------------------------- shipped zoo
+
+SHIPPED = shipped_splits()
+
+
+def test_the_zoo_ships_all_eight_envs() -> None:
+    assert {name.split("-v")[0] for name in SHIPPED} == FAMILIES
+
+
+def test_zoo_list_shows_every_card(capsys: pytest.CaptureFixture) -> None:
+    assert main(["zoo", "list"]) == 0
+    out = capsys.readouterr().out
+    for name in SHIPPED:
+        assert name in out
+
+
+@pytest.mark.parametrize("split_name", SHIPPED)
+def test_shipped_cards_re_measure(split_name: str) -> None:
+    """Each shipped policy re-plays the first episodes of its card to the same return."""
+    card = read_card(split_name)
+    for role in (*ROLES, "random"):
+        if role not in card["policies"]:
+            continue
+        recorded = card["policies"][role]["returns"][:2]
+        measured = remeasure(split_name, role, 2)
+        np.testing.assert_allclose(measured, recorded, rtol=1e-5, atol=1e-6, err_msg=role)
+
+
+@pytest.mark.parametrize("split_name", SHIPPED)
+def test_shipped_experts_meet_the_bar(split_name: str) -> None:
+    """The issue's bars (MuJoCo) and 'clearly above random' (Atari), from the cards."""
+    bars = {"Hopper": 2500, "Walker2d": 2500, "Swimmer": 100, "Reacher": -6, "Humanoid": 539}
+    card = read_card(split_name)
+    expert, random = card["policies"]["expert"], card["policies"]["random"]
+    if card["family"] in bars:
+        assert expert["return_mean"] >= bars[card["family"]]
+    else:
+        assert expert["return_mean"] > random["return_mean"] + 3 * random["return_std"]
+    assert 0.2 <= card["policies"]["pi1"]["normalised"] <= 0.5
+    size = sum(p.stat().st_size for p in (zoo_dir() / split_name).iterdir())
+    assert size < 1_500_000
