@@ -1,8 +1,9 @@
 """Make, find and load HOIL's datasets: expert demonstrations and pi_1's evolving data.
 
-    >>> demos = load_demonstrations("Hopper")          # doctest: +SKIP
-    >>> demos.observations.shape                        # (n, 6): O_E only
-    >>> evolving = load_evolving("Hopper")              # doctest: +SKIP
+Example (made on first use from the shipped zoo)::
+
+    demos = load_demonstrations("Hopper")     # demos.observations: (n, 6), O_E only
+    evolving = load_evolving("Hopper")        # both views of pi_1's steps
 
 A dataset is identified by its :class:`DatasetSpec`; its folder is
 ``<cache>/datasets/<split>/<kind>-<policy>-seed<seed>-n<episodes>``. A missing one
