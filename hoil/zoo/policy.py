@@ -8,8 +8,8 @@ acting needs neither, and the file is a few hundred kB instead of megabytes.
 
 Example::
 
-    >>> policy = ZooPolicy.load(path)            # doctest: +SKIP
-    >>> actions = policy.act(obs_batch, rng)     # (n, *obs_shape) -> (n, *action_shape)
+    policy = ZooPolicy.load(path)
+    actions = policy.act(obs_batch, rng)     # (n, *obs_shape) -> (n, *action_shape)
 """
 
 from __future__ import annotations
