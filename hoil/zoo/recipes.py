@@ -49,6 +49,10 @@ class Recipe:
     checkpoint_every: int = 100_000
     """Env steps between checkpoints (each is evaluated and kept as a candidate
     for pi_1 and the paper-strength expert)."""
+    dense_every: int = 20_000
+    dense_until: int = 400_000
+    """Checkpoints every ``dense_every`` steps until ``dense_until`` as well: the
+    return climbs fastest early, and pi_1 (20-50% of the expert) lives there."""
     eval_episodes: int = 5
     """Episodes of the deterministic evaluation at each checkpoint."""
     deterministic: bool = True
@@ -70,6 +74,7 @@ class Recipe:
             "normalize_reward": self.normalize_reward,
             "learning_rate_schedule": "linear to 0",
             "checkpoint_every": self.checkpoint_every,
+            "dense_checkpoints": {"every": self.dense_every, "until": self.dense_until},
             "eval_episodes": self.eval_episodes,
             "deterministic": self.deterministic,
         }

@@ -2,7 +2,7 @@
 
 A run folder holds::
 
-    config.json          the recipe, seed, versions and the command
+    config.json          the recipe, seed, and every invocation (command, versions)
     state.json           the latest complete checkpoint (written last, atomically)
     checkpoints/step_N/  model.zip + vecnormalize.pkl of that checkpoint (the two latest)
     candidates/step_N.npz  the actor of every checkpoint (:class:`ZooPolicy`)
@@ -131,21 +131,27 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
         "recipe": recipe.to_dict(),
     }
     config_path = out / "config.json"
+    state_path = out / "state.json"
+    state = _read_json(state_path) if state_path.exists() else {"step": 0, "wall_s": 0.0}
+    # Every invocation is recorded: where it started, what it asked for, with what.
+    segment = {
+        "from_step": state["step"],
+        "total_steps": total,
+        "command": " ".join(sys.argv),
+        "versions": versions(),
+    }
     if config_path.exists():
         previous = _read_json(config_path)
         if _identity(previous) != _identity(config):
             raise HoilError(
                 f"{out}: holds a run with another configuration; use a new --out folder"
             )
+        segments = [*previous.get("segments", []), segment]
     else:
         out.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(
-            config_path,
-            json.dumps({**config, "command": " ".join(sys.argv), "versions": versions()}, indent=2),
-        )
+        segments = [segment]
+    atomic_write_text(config_path, json.dumps({**config, "segments": segments}, indent=2))
 
-    state_path = out / "state.json"
-    state = _read_json(state_path) if state_path.exists() else {"step": 0, "wall_s": 0.0}
     evaluations = (
         [e for e in _read_json(out / "evaluations.json") if e["step"] <= state["step"]]
         if state["step"]
@@ -223,12 +229,18 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
             f"{returns.mean():9.2f} +- {returns.std():7.2f}  wall {wall / 60:6.1f} min"
         )
 
+    def next_checkpoint(step: int) -> int:
+        """The first scheduled checkpoint after ``step`` (regular or dense)."""
+        regular = (step // every + 1) * every
+        dense = (step // recipe.dense_every + 1) * recipe.dense_every
+        return min(regular, dense) if dense <= recipe.dense_until else regular
+
     class Checkpoints(BaseCallback):
-        """Checkpoint after the update that crosses each multiple of ``every``."""
+        """Checkpoint after the update that crosses each scheduled step."""
 
         def __init__(self) -> None:
             super().__init__()
-            self.next = (state["step"] // every + 1) * every
+            self.next = next_checkpoint(state["step"])
 
         def _on_step(self) -> bool:
             return True
@@ -237,7 +249,7 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
             # Called after the previous update: the policy and normaliser agree.
             if self.num_timesteps >= self.next:
                 checkpoint(self.num_timesteps)
-                self.next = (self.num_timesteps // every + 1) * every
+                self.next = next_checkpoint(self.num_timesteps)
 
     if state["step"] == 0:
         checkpoint(0)  # the untrained policy is a candidate too (pi_1 floor)

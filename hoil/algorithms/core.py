@@ -1,0 +1,185 @@
+"""The adversarial imitation core: a method's hooks around an unmodified SB3 PPO.
+
+A method (GAIL, IW, IWRE, ...) is a :class:`Method`: ``setup`` once with the
+run's :class:`LearnerContext` (datasets, oracle, normaliser), then ``on_rollout``
+for every rollout of the learner, which returns the learned reward of each
+transition (see :mod:`hoil.algorithms.rollout` for how it reaches PPO).
+:func:`build_learner` composes the learner's env, the normaliser, the hook and
+PPO.
+
+The learner's env stack, innermost first::
+
+    paired sub-envs (Monitor: true returns for the logs)
+    -> TwoViewVecEnv        O_L out, O_E into the oracle
+    -> HiddenRewardVecEnv   reward 0 to PPO, keys of acted-on observations
+    -> VecNormalize         observations normalised (policy and discriminators)
+    -> PPO with RelabelingRolloutBuffer(hook = method.on_rollout)
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import asdict, dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from torch import nn
+
+from hoil.algorithms.rollout import HiddenRewardVecEnv, RelabelingRolloutBuffer, RolloutBatch
+from hoil.data.containers import Demonstrations, EvolvingData
+from hoil.envs import make_two_view_vec_env
+from hoil.errors import HoilError
+from hoil.oracle import Budget, QueryOracle
+from hoil.splits import Split, load_split
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO settings of the learner (SB3 names; defaults: the zoo's MuJoCo recipe)."""
+
+    n_envs: int = 8
+    n_steps: int = 256
+    """Steps per sub-env per rollout (rollout size ``n_envs * n_steps``)."""
+    batch_size: int = 64
+    n_epochs: int = 10
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    net_arch: tuple[int, ...] = (64, 64)
+    normalize_observations: bool = True
+    """VecNormalize's running mean/std on O_L, for the policy and the discriminators."""
+
+    def ppo_kwargs(self) -> dict[str, Any]:
+        kwargs = asdict(self)
+        for key in ("n_envs", "net_arch", "normalize_observations"):
+            kwargs.pop(key)
+        return kwargs
+
+
+@dataclass
+class LearnerContext:
+    """What a method may use. Note what is absent: no expert view of the learner's
+    own samples, except through ``oracle.reveal``."""
+
+    split: Split
+    demonstrations: Demonstrations
+    """The expert's (o_E, a): for methods that train D_w1."""
+    evolving: EvolvingData
+    """pi_1's paired (o_E, o_L, a)."""
+    oracle: QueryOracle
+    action_space: spaces.Space
+    learner_obs_dim: int
+    normalize_learner_obs: Any
+    """``(n, *O_L) raw -> normalised`` with the policy's current statistics."""
+    generator: torch.Generator
+    """The method's random source (seeded with the run)."""
+    log: dict[str, float] = field(default_factory=dict)
+
+
+class Method(ABC):
+    """An imitation method as hooks on the learner's rollouts."""
+
+    name: ClassVar[str]
+    uses_true_reward: ClassVar[bool] = False
+    """PPO-L: the learner gets the env's reward and no hook runs."""
+
+    def setup(self, context: LearnerContext) -> None:
+        """Once, before the first rollout (pretraining goes here)."""
+        self.context = context
+
+    @abstractmethod
+    def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
+        """The learned reward of every transition of ``batch``, shape ``(n,)``."""
+
+    def metrics(self) -> dict[str, float]:
+        """Namespaced numbers to log after each rollout (``disc/loss``, ...)."""
+        return {}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned (stateless methods: nothing)."""
+        del state
+
+
+REWARD_CAP = float(-np.log(1e-2))
+"""``-log(1 - D)`` is capped where D = 0.99 and divided by the cap: rewards in [0, 1]."""
+
+
+def learned_reward(d: torch.Tensor) -> torch.Tensor:
+    """method.md's default reward ``-log(1 - D)``, scaled into [0, 1] by a fixed cap.
+
+    A fixed map (not per-rollout min-max) keeps the reward of a transition
+    independent of the other transitions in its rollout.
+    """
+    return (-torch.log1p(-d.clamp(0.0, 1.0 - 1e-6))).clamp(max=REWARD_CAP) / REWARD_CAP
+
+
+class _NoHook:
+    def __call__(self, batch: RolloutBatch) -> torch.Tensor:
+        return torch.zeros(len(batch.obs))
+
+
+def build_learner(
+    split: str | Split,
+    method: Method,
+    demonstrations: Demonstrations,
+    evolving: EvolvingData,
+    budget: Budget,
+    ppo: PPOConfig,
+    seed: int,
+    device: str = "cpu",
+) -> tuple[Any, LearnerContext]:
+    """PPO over the two-view env with ``method``'s hook; returns ``(model, context)``."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    split = load_split(split)
+    if demonstrations.split != split.name or evolving.split != split.name:
+        raise HoilError(
+            f"datasets of {demonstrations.split}/{evolving.split} cannot train on {split.name}"
+        )
+    oracle = QueryOracle(budget)
+    two_view = make_two_view_vec_env(split, ppo.n_envs, oracle, seed=seed)
+    hidden = HiddenRewardVecEnv(two_view)
+    norm_obs = ppo.normalize_observations
+    if method.uses_true_reward:
+        venv = VecNormalize(two_view, norm_obs=norm_obs, norm_reward=True, gamma=ppo.gamma)
+    else:
+        venv = VecNormalize(hidden, norm_obs=norm_obs, norm_reward=False, gamma=ppo.gamma)
+    generator = torch.Generator().manual_seed(seed)
+    context = LearnerContext(
+        split=split,
+        demonstrations=demonstrations,
+        evolving=evolving,
+        oracle=oracle,
+        action_space=two_view.action_space,
+        learner_obs_dim=int(np.prod(two_view.observation_space.shape)),
+        normalize_learner_obs=venv.normalize_obs,
+        generator=generator,
+    )
+    hook = _NoHook() if method.uses_true_reward else method.on_rollout
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        seed=seed,
+        device=device,
+        policy_kwargs={
+            "net_arch": {"pi": list(ppo.net_arch), "vf": list(ppo.net_arch)},
+            "activation_fn": nn.Tanh,
+        },
+        rollout_buffer_class=None if method.uses_true_reward else RelabelingRolloutBuffer,
+        rollout_buffer_kwargs=None
+        if method.uses_true_reward
+        else {"hook": hook, "keys_source": hidden},
+        **ppo.ppo_kwargs(),
+    )
+    method.setup(context)
+    return model, context

@@ -1,0 +1,99 @@
+"""Training a discriminator by weighted binary cross-entropy (the paper's Eq. 5 and Eq. 9).
+
+Positives (label 1, the expert side) carry weights (1 for GAIL, alpha for IW);
+negatives (label 0) weigh 1. Every minibatch holds as many positives as
+negatives, drawn uniformly, so that the two sides count alike whatever their
+sizes; the weights enter the loss, normalised to mean 1 within each minibatch's
+positives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import torch
+from torch import nn
+
+from hoil.algorithms.nets import ObsActDiscriminator
+
+
+class Samples(NamedTuple):
+    """A set of (observation, action) samples with per-sample weights.
+
+    ``obs``: ``(n, obs_dim)`` float; ``actions``: ``(n, *A)``; ``weights``: ``(n,)``.
+    """
+
+    obs: torch.Tensor
+    actions: torch.Tensor
+    weights: torch.Tensor
+
+    def __len__(self) -> int:
+        return len(self.obs)
+
+
+@dataclass(frozen=True)
+class DiscriminatorConfig:
+    """Settings of a discriminator (defaults: the paper's appendix)."""
+
+    hidden: tuple[int, ...] = (100, 100)
+    learning_rate: float = 3e-4
+    batch_size: int = 256
+    """Samples per side in a minibatch."""
+    epochs: int = 1
+    """Passes over the negatives per update."""
+
+
+class DiscriminatorTrainer:
+    """A discriminator, its optimiser, and batched prediction."""
+
+    def __init__(
+        self, net: ObsActDiscriminator, config: DiscriminatorConfig, generator: torch.Generator
+    ) -> None:
+        self.net = net
+        self.config = config
+        self.optimizer = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
+        self.generator = generator
+
+    @torch.no_grad()
+    def prob(self, obs: torch.Tensor, actions: torch.Tensor, chunk: int = 65_536) -> torch.Tensor:
+        """``D(o, a)``, shape ``(n,)``, in a few large batches."""
+        self.net.eval()
+        out = [
+            torch.sigmoid(self.net(obs[i : i + chunk], actions[i : i + chunk]))
+            for i in range(0, len(obs), chunk)
+        ]
+        return torch.cat(out) if out else torch.zeros(0)
+
+    def fit(self, positives: Samples, negatives: Samples) -> dict[str, float]:
+        """One update (``epochs`` passes over the negatives); returns loss and accuracies."""
+        self.net.train()
+        size = self.config.batch_size
+        losses = []
+        for _ in range(self.config.epochs):
+            order = torch.randperm(len(negatives), generator=self.generator)
+            for start in range(0, len(order), size):
+                neg = order[start : start + size]
+                pos = torch.randint(len(positives), (len(neg),), generator=self.generator)
+                logits_pos = self.net(positives.obs[pos], positives.actions[pos])
+                logits_neg = self.net(negatives.obs[neg], negatives.actions[neg])
+                w_pos = positives.weights[pos] / positives.weights[pos].mean().clamp_min(1e-8)
+                loss = (
+                    nn.functional.binary_cross_entropy_with_logits(
+                        logits_pos, torch.ones_like(logits_pos), weight=w_pos
+                    )
+                    + nn.functional.binary_cross_entropy_with_logits(
+                        logits_neg, torch.zeros_like(logits_neg), weight=negatives.weights[neg]
+                    )
+                ) / 2
+                self.optimizer.zero_grad()
+                loss.backward()
+                self.optimizer.step()
+                losses.append(loss.detach())
+        acc_pos = (self.prob(positives.obs, positives.actions) > 0.5).float().mean()
+        acc_neg = (self.prob(negatives.obs, negatives.actions) <= 0.5).float().mean()
+        return {
+            "loss": float(torch.stack(losses).mean()),
+            "accuracy_expert_side": float(acc_pos),
+            "accuracy_learner_side": float(acc_neg),
+        }

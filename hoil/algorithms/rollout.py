@@ -1,0 +1,109 @@
+"""How an imitation method plugs into SB3's PPO without forking it.
+
+Two small pieces, composed around an unmodified ``stable_baselines3.PPO``:
+
+- :class:`HiddenRewardVecEnv` sits on the learner's env and hands PPO a reward of
+  0 for every step (the true reward only goes to the logs, through the Monitor
+  inside the sub-envs). It also remembers the oracle keys of the observations
+  the actions were taken on, which the learner's env has already replaced by
+  the time PPO stores a transition.
+- :class:`RelabelingRolloutBuffer` is PPO's rollout buffer with one extra step:
+  when a rollout is complete, and before GAE, it passes the whole rollout to
+  the method's ``on_rollout`` hook, which may update discriminators and query
+  the oracle, and returns the learned reward of every transition in one batch.
+
+Why zero rewards and addition rather than overwriting: SB3 bootstraps truncated
+episodes by adding ``gamma * V(terminal)`` to that step's reward in the buffer.
+With an env reward of 0 the buffer holds exactly the bootstrap terms, and the
+learned rewards are added to them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+
+
+class RolloutBatch(NamedTuple):
+    """One rollout of the learner, flat over ``n = n_steps * n_envs`` transitions.
+
+    Attributes:
+        obs: ``(n, *O_L shape)`` float32, normalised as the policy saw them.
+        actions: ``(n, *A)`` as PPO sampled them (unclipped for Box spaces).
+        keys: ``(n,)`` int64 oracle keys of the observations (the only way to
+            ask for their expert view).
+        step_major_index: ``(n_steps, n_envs)`` positions in the flat arrays, for
+            hooks that need the time order.
+    """
+
+    obs: torch.Tensor
+    actions: torch.Tensor
+    keys: np.ndarray
+    step_major_index: np.ndarray
+
+
+RolloutHook = Callable[[RolloutBatch], torch.Tensor]
+"""``batch -> rewards (n,)`` float32: the learned reward of each transition."""
+
+
+class HiddenRewardVecEnv(VecEnvWrapper):
+    """Rewards of 0 to PPO; the keys of the observations actions were taken on."""
+
+    def __init__(self, venv: VecEnv) -> None:
+        super().__init__(venv)
+        self.acted_keys = np.full(self.num_envs, -1, dtype=np.int64)
+
+    def reset(self) -> Any:
+        obs = self.venv.reset()
+        self.acted_keys = self.venv.obs_keys.copy()  # type: ignore[attr-defined]
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.acted_keys = self.venv.obs_keys.copy()  # type: ignore[attr-defined]
+        self.venv.step_async(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        return obs, np.zeros_like(rewards), dones, infos
+
+
+class RelabelingRolloutBuffer(RolloutBuffer):
+    """PPO's rollout buffer, with the method's hook run on each complete rollout.
+
+    Extra constructor arguments (through PPO's ``rollout_buffer_kwargs``):
+        hook: the method's :data:`RolloutHook`.
+        keys_source: the :class:`HiddenRewardVecEnv` to read the keys from.
+    """
+
+    def __init__(
+        self, *args: Any, hook: RolloutHook, keys_source: HiddenRewardVecEnv, **kwargs: Any
+    ) -> None:
+        self.hook = hook
+        self.keys_source = keys_source
+        super().__init__(*args, **kwargs)
+
+    def reset(self) -> None:
+        super().reset()
+        self.keys = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
+
+    def add(self, *args: Any, **kwargs: Any) -> None:
+        self.keys[self.pos] = self.keys_source.acted_keys
+        super().add(*args, **kwargs)
+
+    def compute_returns_and_advantage(self, last_values: torch.Tensor, dones: np.ndarray) -> None:
+        n = self.buffer_size * self.n_envs
+        batch = RolloutBatch(
+            obs=torch.as_tensor(self.observations.reshape(n, *self.obs_shape)),
+            actions=torch.as_tensor(self.actions.reshape(n, *self.actions.shape[2:])),
+            keys=self.keys.reshape(n),
+            step_major_index=np.arange(n).reshape(self.buffer_size, self.n_envs),
+        )
+        rewards = self.hook(batch)
+        self.rewards += rewards.detach().cpu().numpy().reshape(self.buffer_size, self.n_envs)
+        super().compute_returns_and_advantage(last_values, dones)

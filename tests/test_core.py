@@ -1,0 +1,128 @@
+"""The adversarial core: the rollout hook, rewards, discriminator training, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+from hoil.algorithms.core import REWARD_CAP, Method, PPOConfig, build_learner, learned_reward
+from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
+from hoil.algorithms.gail import GAIL
+from hoil.algorithms.nets import ObsActDiscriminator
+from hoil.algorithms.ppo_l import PPOL
+from hoil.algorithms.rollout import RolloutBatch
+from hoil.data.containers import Demonstrations, EvolvingData
+from hoil.errors import BudgetExceededError
+from hoil.oracle import Budget
+from hoil.testing import counter_split, random_zoo_policy
+
+SMALL_PPO = PPOConfig(n_envs=2, n_steps=64, batch_size=32, n_epochs=2)
+
+
+def _counter_data() -> tuple[Demonstrations, EvolvingData]:
+    n = 14
+    t = np.arange(n, dtype=np.float64) % 7
+    starts = np.array([0, 7, 14])
+    demos = Demonstrations("Counter-v0", np.stack([t, 2000 + t], 1), np.ones(n, np.int64),
+                           starts, np.zeros(2))  # fmt: skip
+    evolving = EvolvingData("Counter-v0", np.stack([t, 2000 + t], 1),
+                            np.stack([1000 + t, 3000 + t], 1), np.zeros(n, np.int64), starts,
+                            np.zeros(2))  # fmt: skip
+    return demos, evolving
+
+
+class Recorder(Method):
+    """Reveals every sample of each rollout and records what it saw."""
+
+    name = "recorder"
+
+    def __init__(self) -> None:
+        self.seen: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
+        views = self.context.oracle.reveal(batch.keys)
+        self.seen.append((batch.obs.numpy().copy(), views))
+        return torch.full((len(batch.obs),), 0.5)
+
+
+def test_hook_keys_name_the_observations_the_actions_were_taken_on() -> None:
+    demos, evolving = _counter_data()
+    method = Recorder()
+    ppo = PPOConfig(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, normalize_observations=False)
+    model, _ = build_learner(counter_split(), method, demos, evolving, Budget(float("inf")), ppo, 0)
+    model.learn(64)
+    assert len(method.seen) == 2
+    for learner_obs, expert_views in method.seen:
+        # learner view [1000 + t, 3000 + t], expert view [t, 2000 + t] of the same step
+        np.testing.assert_array_equal(learner_obs[:, 0] - 1000, expert_views[:, 0])
+        np.testing.assert_array_equal(learner_obs[:, 1] - 1000, expert_views[:, 1])
+
+
+def test_hook_cannot_exceed_the_budget() -> None:
+    demos, evolving = _counter_data()
+    ppo = PPOConfig(n_envs=2, n_steps=16, batch_size=16, n_epochs=1)
+    model, _ = build_learner(counter_split(), Recorder(), demos, evolving, Budget(0.5), ppo, 0)
+    with pytest.raises(BudgetExceededError):
+        model.learn(32)  # revealing all 32 samples needs 32 queries; 16 are released
+
+
+def test_learned_reward_is_monotone_in_zero_one() -> None:
+    d = torch.linspace(0, 1, 101)
+    r = learned_reward(d)
+    assert r.min() == 0 and r.max() == 1
+    assert torch.all(r[1:] >= r[:-1])
+    assert torch.isclose(
+        learned_reward(torch.tensor(0.5)), torch.tensor(np.log(2) / REWARD_CAP, dtype=torch.float32)
+    )
+
+
+def test_discriminator_learns_a_separable_problem_and_weights_count() -> None:
+    g = torch.Generator().manual_seed(0)
+    box = spaces.Box(-1, 1, (1,))
+    trainer = DiscriminatorTrainer(ObsActDiscriminator(2, box, (32, 32)),
+                                   DiscriminatorConfig(epochs=20, batch_size=64), g)  # fmt: skip
+    pos = Samples(torch.randn(512, 2, generator=g) + 2, torch.zeros(512, 1), torch.ones(512))
+    neg = Samples(torch.randn(512, 2, generator=g) - 2, torch.zeros(512, 1), torch.ones(512))
+    first = trainer.fit(pos, neg)
+    later = trainer.fit(pos, neg)
+    assert later["loss"] < first["loss"]
+    assert later["accuracy_expert_side"] > 0.95 and later["accuracy_learner_side"] > 0.95
+    # Positives of weight 0 teach nothing: what they hold does not change the result.
+    results = []
+    for shift in (2.0, -5.0):
+        torch.manual_seed(1)
+        net = ObsActDiscriminator(2, box, (32, 32))
+        blind = DiscriminatorTrainer(net, DiscriminatorConfig(epochs=2, batch_size=64),
+                                     torch.Generator().manual_seed(2))  # fmt: skip
+        zero = Samples(pos.obs + shift, pos.actions, torch.zeros(512))
+        blind.fit(zero, neg)
+        results.append(torch.cat([p.detach().flatten() for p in net.parameters()]))
+    torch.testing.assert_close(results[0], results[1])
+
+
+def _hopper_run(method: Method, seed: int, tmp_path) -> tuple[object, dict]:
+    from hoil.data.datasets import load_demonstrations, load_evolving
+
+    policy = tmp_path / "p.npz"
+    random_zoo_policy("Hopper-v5", "state", seed=1).save(policy)
+    demos = load_demonstrations("Hopper", 2, policy=str(policy), cache=tmp_path)
+    evolving = load_evolving("Hopper", 2, policy=str(policy), cache=tmp_path)
+    model, context = build_learner("Hopper", method, demos, evolving, Budget(0), SMALL_PPO, seed)
+    model.learn(512)
+    return model, context
+
+
+def test_gail_and_ppo_l_run_and_repeat_exactly(tmp_path) -> None:
+    runs = []
+    for _ in range(2):
+        method = GAIL()
+        model, context = _hopper_run(method, 3, tmp_path)
+        params = torch.cat([p.detach().flatten() for p in model.policy.parameters()])
+        runs.append((params, method.metrics(), context.oracle.metrics()))
+    torch.testing.assert_close(runs[0][0], runs[1][0], rtol=0, atol=0)
+    assert runs[0][1] == runs[1][1] and "disc/loss" in runs[0][1]
+    assert runs[0][2]["oracle/queries_used"] == 0 and runs[0][2]["oracle/steps"] == 512
+    model, _ = _hopper_run(PPOL(), 3, tmp_path)
+    assert model.num_timesteps == 512
