@@ -9,6 +9,7 @@
     hoil zoo export ENV --run DIR [--run DIR ...]           pick expert/pi_1/paper, write cards
     hoil zoo list                                           the shipped policies' cards
     hoil data make ENV [--seed 0] [--demos 20] [--evolving 20] [--cache DIR] [--force]
+    hoil train [--env Hopper] [--method gail] [--budget-ratio 0.25] [--steps N] [--seed 0]
 
 Every user error prints one line, ``hoil: error: ...``, on stderr and exits
 non-zero (2 for bad arguments, 1 for bad input files or values).
@@ -229,6 +230,55 @@ def _cmd_data_make(args: argparse.Namespace) -> None:
         )
 
 
+# ------------------------------------------------------------------- train
+
+
+def _cmd_train(args: argparse.Namespace) -> None:
+    import torch
+
+    from hoil.algorithms.core import PPOConfig
+    from hoil.experiments.run import Run, RunConfig
+    from hoil.oracle import Budget
+    from hoil.paths import cache_dir
+
+    budget = Budget.parse(args.budget_ratio, args.max_queries)
+    torch.set_num_threads(args.threads)
+    config = RunConfig(
+        env=args.env,
+        method=args.method,
+        budget_ratio=budget.ratio,
+        max_queries=budget.max_queries,
+        steps=args.steps,
+        seed=args.seed,
+        demos=args.demos,
+        evolving=args.evolving,
+        expert=args.expert,
+        pi1=args.pi1,
+        segment_steps=args.segment_steps,
+        eval_episodes=args.eval_episodes,
+        ppo=PPOConfig(n_envs=args.n_envs),
+        device=_device(args.device),
+    )
+    name = f"{config.method}-{config.to_dict()['env']}-b{args.budget_ratio}-seed{config.seed}"
+    out = args.out or cache_dir() / "runs" / name
+    rows = Run(config, out).train(resume=args.resume)
+    last = rows[-1]
+    print(
+        f"{out}: {last['step']:,} steps, return {last['eval/return_mean']:.1f}, "
+        f"queries used {last['oracle/queries_used']:,} of {last['oracle/queries_allowed']:,}"
+    )
+
+
+def _device(choice: str) -> str:
+    import torch
+
+    if choice == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if choice == "cuda" and not torch.cuda.is_available():
+        raise HoilError("--device cuda: no CUDA device is available")
+    return choice
+
+
 # ------------------------------------------------------------------ parser
 
 
@@ -312,6 +362,29 @@ def build_parser() -> argparse.ArgumentParser:
     zoo_commands.add_parser("list", help="the shipped policies' cards").set_defaults(
         func=_cmd_zoo_list
     )
+
+    from hoil.algorithms.registry import METHODS
+
+    train = commands.add_parser("train", help="one run of a method: a run folder, resumable")
+    train.add_argument("--env", default="Hopper", help="split name (default: Hopper)")
+    train.add_argument("--method", default="gail", choices=sorted(METHODS))
+    train.add_argument("--budget-ratio", default="0.25", help="queries per env step ('inf')")
+    train.add_argument("--max-queries", default=None, help="absolute cap on the queries")
+    train.add_argument("--steps", type=_positive_int, default=1_000_000)
+    train.add_argument("--seed", type=_seed, default=0)
+    train.add_argument("--demos", type=_positive_int, default=20)
+    train.add_argument("--evolving", type=_positive_int, default=20)
+    train.add_argument("--expert", default="expert", help="expert, paper or a policy .npz")
+    train.add_argument("--pi1", default="pi1", help="pi1, mixture:DELTA or a policy .npz")
+    train.add_argument("--segment-steps", type=_positive_int, default=50_000,
+                       help="env steps between evaluation + checkpoint")  # fmt: skip
+    train.add_argument("--eval-episodes", type=_positive_int, default=10)
+    train.add_argument("--n-envs", type=_positive_int, default=8)
+    train.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
+    train.add_argument("--device", default="cpu", choices=["auto", "cpu", "cuda"])
+    train.add_argument("--out", type=Path, help="run folder (default: the cache's runs/)")
+    train.add_argument("--resume", action="store_true", help="continue the run in --out")
+    train.set_defaults(func=_cmd_train)
 
     data = commands.add_parser("data", help="expert demonstrations and evolving data")
     data_commands = data.add_subparsers(

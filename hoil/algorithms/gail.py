@@ -79,11 +79,13 @@ class GAIL(Method):
     def state_dict(self) -> dict[str, Any]:
         return {
             "rollouts": self.rollouts,
+            "metrics": dict(self._metrics),
             "d2": self.d2.net.state_dict(),
             "d2_optimizer": self.d2.optimizer.state_dict(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.rollouts = state["rollouts"]
+        self._metrics = dict(state["metrics"])
         self.d2.net.load_state_dict(state["d2"])
         self.d2.optimizer.load_state_dict(state["d2_optimizer"])

@@ -1,0 +1,93 @@
+"""One run: the run folder, kill -9 and resume to the same numbers, bad input."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from stable_baselines3 import PPO
+
+from hoil.cli import main
+from hoil.testing import random_zoo_policy
+
+TINY = ["train", "--env", "Hopper", "--steps", "4096", "--segment-steps", "512",
+        "--eval-episodes", "2", "--demos", "2", "--evolving", "2", "--n-envs", "2"]  # fmt: skip
+
+
+@pytest.fixture
+def policy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
+    monkeypatch.setenv("HOIL_CACHE", str(tmp_path / "cache"))
+    path = tmp_path / "policy.npz"
+    random_zoo_policy("Hopper-v5", "state", seed=1).save(path)
+    return str(path)
+
+
+def _rows(run: Path) -> list[dict[str, str]]:
+    with open(run / "metrics.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    for row in rows:
+        row.pop("time/wall_s")
+    return rows
+
+
+def test_kill_9_and_resume_ends_with_the_same_numbers(tmp_path: Path, policy: str) -> None:
+    args = [*TINY, "--method", "gail", "--expert", policy, "--pi1", policy, "--seed", "4"]
+    assert main([*args, "--out", str(tmp_path / "whole")]) == 0
+    killed = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "hoil.cli", *args, "--out", str(killed)]
+    proc = subprocess.Popen(cmd, env=os.environ.copy())
+    state = killed / "checkpoint" / "state.json"
+    deadline = time.monotonic() + 120
+    while not state.exists() and time.monotonic() < deadline:  # after segment 0 at least
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert state.exists() and not (killed / "policy.zip").exists()
+    assert main([*args, "--out", str(killed)]) == 1  # refuses without --resume
+    assert main([*args, "--out", str(killed), "--resume"]) == 0
+    assert _rows(killed) == _rows(tmp_path / "whole")
+    assert len(_rows(killed)) == 8
+    model = PPO.load(killed / "policy.zip", device="cpu")  # a plain SB3 PPO
+    assert model.num_timesteps == 4096
+
+
+def test_ppo_l_run_writes_a_complete_folder(tmp_path: Path, policy: str) -> None:
+    out = tmp_path / "run"
+    args = [*TINY, "--method", "ppo-l", "--expert", policy, "--pi1", policy, "--out", str(out)]
+    assert main([*args, "--steps", "1024"]) == 0
+    expected = {"config.json", "metrics.csv", "checkpoint", "policy.zip", "vecnormalize.pkl", "sb3"}
+    assert {p.name for p in out.iterdir()} >= expected
+    rows = _rows(out)
+    assert [r["step"] for r in rows] == ["512", "1024"]
+    assert rows[-1]["oracle/queries_used"] == "0"
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--budget-ratio", "-0.1"], "budget"),
+        (["--method", "nope"], "invalid choice"),
+        (["--env", "Hopper-v9"], "Hopper-v9"),
+        (["--device", "cuda"], "cuda"),
+    ],
+)
+def test_bad_train_input_is_one_line(
+    extra: list[str], message: str, policy: str, capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    if "cuda" in extra:
+        import torch
+
+        if torch.cuda.is_available():
+            pytest.skip("a CUDA device is present")
+    try:
+        code = main([*TINY, "--expert", policy, "--out", str(tmp_path / "r"), *extra])
+    except SystemExit as exit_:  # argparse's usage errors
+        code = exit_.code
+    err = capsys.readouterr().err.strip()
+    assert code != 0 and message in err and "\n" not in err
