@@ -102,14 +102,17 @@ def test_discriminator_learns_a_separable_problem_and_weights_count() -> None:
     torch.testing.assert_close(results[0], results[1])
 
 
-def _hopper_run(method: Method, seed: int, tmp_path) -> tuple[object, dict]:
+def _hopper_run(
+    method: Method, seed: int, tmp_path, budget: Budget | None = None
+) -> tuple[object, dict]:
     from hoil.data.datasets import load_demonstrations, load_evolving
 
     policy = tmp_path / "p.npz"
     random_zoo_policy("Hopper-v5", "state", seed=1).save(policy)
     demos = load_demonstrations("Hopper", 2, policy=str(policy), cache=tmp_path)
     evolving = load_evolving("Hopper", 2, policy=str(policy), cache=tmp_path)
-    model, context = build_learner("Hopper", method, demos, evolving, Budget(0), SMALL_PPO, seed)
+    budget = budget or Budget(0)
+    model, context = build_learner("Hopper", method, demos, evolving, budget, SMALL_PPO, seed)
     model.learn(512)
     return model, context
 
@@ -126,3 +129,43 @@ def test_gail_and_ppo_l_run_and_repeat_exactly(tmp_path) -> None:
     assert runs[0][2]["oracle/queries_used"] == 0 and runs[0][2]["oracle/steps"] == 512
     model, _ = _hopper_run(PPOL(), 3, tmp_path)
     assert model.num_timesteps == 512
+
+
+def test_importance_weights_mean_one_clipped_with_ess() -> None:
+    from hoil.algorithms.weighting import importance_weights
+
+    w, ess = importance_weights(torch.log(torch.tensor([1.0, 1.0, 1.0, 1.0])), clip=10)
+    torch.testing.assert_close(w, torch.ones(4))
+    assert ess == pytest.approx(1.0)
+    w, ess = importance_weights(torch.log(torch.tensor([1.0, 1.0, 1.0, 97.0])), clip=2.0)
+    # mean-1: [0.04, 0.04, 0.04, 3.88] -> clip at 2 -> renormalise to mean 1
+    expected = torch.tensor([0.04, 0.04, 0.04, 2.0]) / torch.tensor([0.04, 0.04, 0.04, 2.0]).mean()
+    torch.testing.assert_close(w, expected)
+    assert ess == pytest.approx(float(w.sum() ** 2 / (w**2).sum()) / 4)
+
+
+def test_random_picks_stay_within_the_budget_and_skip_revealed() -> None:
+    from hoil.algorithms.rand import random_picks
+
+    g = torch.Generator().manual_seed(0)
+    revealed = np.zeros(10, dtype=bool)
+    revealed[:4] = True
+    picks = random_picks(np.arange(10), revealed, 3.7, g)
+    assert len(picks) == 3 and not revealed[picks].any() and len(set(picks)) == 3
+    assert len(random_picks(np.arange(10), revealed, float("inf"), g)) == 6
+    assert len(random_picks(np.arange(10), revealed, 0.0, g)) == 0
+
+
+@pytest.mark.parametrize("name", ["iw", "gail-rand", "iw-rand"])
+def test_weighted_and_querying_methods_run_within_budget(name: str, tmp_path) -> None:
+    from hoil.algorithms.registry import make_method
+
+    method = make_method(name)
+    _, context = _hopper_run(method, 0, tmp_path, budget=Budget(0.25))
+    metrics = context.oracle.metrics()
+    assert metrics["oracle/queries_used"] <= metrics["oracle/queries_allowed"] == 128
+    if name == "iw":
+        assert metrics["oracle/queries_used"] == 0
+        assert 0 < method.metrics()["alpha/effective_sample_size"] <= 1
+    else:
+        assert metrics["oracle/queries_used"] > 0

@@ -77,6 +77,8 @@ class LearnerContext:
     learner_obs_dim: int
     normalize_learner_obs: Any
     """``(n, *O_L) raw -> normalised`` with the policy's current statistics."""
+    unnormalize_learner_obs: Any
+    """The inverse (up to VecNormalize's clipping at +-10 standard deviations)."""
     generator: torch.Generator
     """The method's random source (seeded with the run)."""
     log: dict[str, float] = field(default_factory=dict)
@@ -163,6 +165,7 @@ def build_learner(
         action_space=two_view.action_space,
         learner_obs_dim=int(np.prod(two_view.observation_space.shape)),
         normalize_learner_obs=venv.normalize_obs,
+        unnormalize_learner_obs=venv.unnormalize_obs,
         generator=generator,
     )
     hook = _NoHook() if method.uses_true_reward else method.on_rollout

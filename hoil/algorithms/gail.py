@@ -40,12 +40,23 @@ class GAIL(Method):
         self.rollouts = 0
         self._metrics: dict[str, float] = {}
 
+    def pretrain(self, context: LearnerContext) -> None:
+        """Before training: nothing for GAIL (IW and the -Rand variants train D_w1)."""
+
     def positive_weights(self, context: LearnerContext) -> torch.Tensor:
-        """Weights of pi_1's samples as D_w2's positives: 1 each (IW overrides)."""
+        """Weights of pi_1's samples as D_w2's positives: 1 each (IW: alpha)."""
         return torch.ones(len(context.evolving))
+
+    def extra_positives(self) -> Samples | None:
+        """Further positives of D_w2 (the -Rand variants: queried samples labelled expert)."""
+        return None
+
+    def before_update(self, batch: RolloutBatch) -> None:
+        """Each rollout, before D_w2's update (the -Rand variants query here)."""
 
     def setup(self, context: LearnerContext) -> None:
         super().setup(context)
+        self.pretrain(context)
         net = ObsActDiscriminator(
             context.learner_obs_dim, context.action_space, self.config.discriminator.hidden
         )
@@ -55,10 +66,15 @@ class GAIL(Method):
         self._pi1_weights = self.positive_weights(context)
 
     def positives(self) -> Samples:
-        """pi_1's learner-view samples, normalised with the policy's current statistics."""
+        """pi_1's learner-view samples (and any extra ones), normalised with the
+        policy's current statistics."""
         obs = self.context.normalize_learner_obs(self._pi1_obs_raw)
-        return Samples(torch.as_tensor(obs, dtype=torch.float32), self._pi1_actions,
-                       self._pi1_weights)  # fmt: skip
+        own = Samples(torch.as_tensor(obs, dtype=torch.float32), self._pi1_actions,
+                      self._pi1_weights)  # fmt: skip
+        extra = self.extra_positives()
+        if extra is None or len(extra) == 0:
+            return own
+        return Samples(*(torch.cat([a, b.to(a.dtype)]) for a, b in zip(own, extra, strict=True)))
 
     def update_discriminator(self, batch: RolloutBatch) -> None:
         negatives = Samples(batch.obs, batch.actions, torch.ones(len(batch.obs)))
@@ -66,6 +82,7 @@ class GAIL(Method):
         self._metrics.update({f"disc/{k}": v for k, v in stats.items()})
 
     def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
+        self.before_update(batch)
         if self.rollouts % self.config.update_every == 0:
             self.update_discriminator(batch)
         self.rollouts += 1

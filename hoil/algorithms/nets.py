@@ -32,26 +32,64 @@ def action_features(action_space: spaces.Space) -> int:
     return int(torch.tensor(action_space.shape).prod())
 
 
-class ObsActDiscriminator(nn.Module):
-    """``logit(o, a)`` for flat observations ``(B, obs_dim)`` and actions ``(B, *A)``.
+def is_image(shape: Sequence[int]) -> bool:
+    """Stacked frames ``(C, H, W)`` (Atari's O_E) rather than a flat vector."""
+    return len(shape) == 3
 
-    Discrete actions are one-hot encoded; continuous ones are clipped to the
-    action space first, because PPO's raw Gaussian samples leave ``[low, high]``
-    while demonstrations never do, and a discriminator would tell them apart by
-    that alone.
+
+class FrameEncoder(nn.Module):
+    """A small CNN for ``(C, 84, 84)`` uint8 frames -> ``(B, features)``, sized for CPUs.
+
+    Two strided convolutions (16 and 32 channels, as in the DQN paper's first
+    Atari network) and one linear layer; frames are scaled to [0, 1].
+    """
+
+    def __init__(self, shape: Sequence[int], features: int = 128) -> None:
+        super().__init__()
+        channels = shape[0]
+        self.conv = nn.Sequential(
+            nn.Conv2d(channels, 16, 8, stride=4),
+            nn.ReLU(),
+            nn.Conv2d(16, 32, 4, stride=2),
+            nn.ReLU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            n_flat = self.conv(torch.zeros(1, *shape)).shape[1]
+        self.head = nn.Sequential(nn.Linear(n_flat, features), nn.ReLU())
+        self.features = features
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        return self.head(self.conv(frames.float() / 255.0))
+
+
+class ObsActDiscriminator(nn.Module):
+    """``logit(o, a)`` for observations ``(B, *obs_shape)`` and actions ``(B, *A)``.
+
+    Flat observations go straight into the MLP; frames go through a
+    :class:`FrameEncoder` first. Discrete actions are one-hot encoded;
+    continuous ones are clipped to the action space first, because PPO's raw
+    Gaussian samples leave ``[low, high]`` while demonstrations never do, and a
+    discriminator would tell them apart by that alone.
     """
 
     def __init__(
-        self, obs_dim: int, action_space: spaces.Space, hidden: Sequence[int] = (100, 100)
+        self,
+        obs_shape: Sequence[int] | int,
+        action_space: spaces.Space,
+        hidden: Sequence[int] = (100, 100),
     ) -> None:
         super().__init__()
+        shape = (obs_shape,) if isinstance(obs_shape, int) else tuple(obs_shape)
         self.discrete = isinstance(action_space, spaces.Discrete)
         self.n_action = action_features(action_space)
         if not self.discrete:
             assert isinstance(action_space, spaces.Box)
             self.register_buffer("low", torch.as_tensor(action_space.low, dtype=torch.float32))
             self.register_buffer("high", torch.as_tensor(action_space.high, dtype=torch.float32))
-        self.net = mlp([obs_dim + self.n_action, *hidden, 1])
+        self.encoder: nn.Module = FrameEncoder(shape) if is_image(shape) else nn.Flatten()
+        n_obs = self.encoder.features if is_image(shape) else int(torch.tensor(shape).prod())
+        self.net = mlp([n_obs + self.n_action, *hidden, 1])
 
     def encode_actions(self, actions: torch.Tensor) -> torch.Tensor:
         if self.discrete:
@@ -61,5 +99,5 @@ class ObsActDiscriminator(nn.Module):
 
     def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Logits, shape ``(B,)``."""
-        x = torch.cat([obs.reshape(len(obs), -1).float(), self.encode_actions(actions)], dim=1)
+        x = torch.cat([self.encoder(obs).float(), self.encode_actions(actions)], dim=1)
         return self.net(x).squeeze(-1)

@@ -6,11 +6,16 @@ from collections.abc import Callable
 
 from hoil.algorithms.core import Method
 from hoil.algorithms.gail import GAIL
+from hoil.algorithms.iw import IW
 from hoil.algorithms.ppo_l import PPOL
+from hoil.algorithms.rand import GAILRand, IWRand
 from hoil.errors import HoilError
 
 METHODS: dict[str, Callable[[], Method]] = {
     GAIL.name: GAIL,
+    IW.name: IW,
+    GAILRand.name: GAILRand,
+    IWRand.name: IWRand,
     PPOL.name: PPOL,
 }
 

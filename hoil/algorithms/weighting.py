@@ -1,0 +1,107 @@
+"""The expert-view discriminator D_w1 and the importance weights alpha it gives (Eq. 5, Eq. 8).
+
+D_w1 on (o_E, a) tells the expert demonstrations (label 1) from pi_1's evolving
+data under O_E (label 0). At its optimum ``D_w1 = rho_E / (rho_E + rho_pi1)``, so
+the importance weight of a pi_1 sample is
+
+    alpha(x) = rho_E / rho_pi1 = D_w1 / (1 - D_w1) = exp(logit_w1(x_E)).
+
+The weights are normalised to mean 1 over the pi_1 data, clipped at
+``clip`` (default 10: a few samples must not carry the whole update) and
+normalised again; their effective sample size ``(sum w)^2 / sum w^2`` is
+reported as a fraction of the samples.
+
+D_w1 also labels the learner samples revealed by the oracle (GAIL-Rand, IW-Rand,
+IWRE); :class:`ExpertViewDiscriminator` keeps the normalisation of O_E it was
+trained with so that revealed views are scored the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
+from hoil.algorithms.nets import ObsActDiscriminator, is_image
+from hoil.data.containers import Demonstrations, EvolvingData
+
+
+@dataclass(frozen=True)
+class WeightingConfig:
+    discriminator: DiscriminatorConfig = field(
+        default_factory=lambda: DiscriminatorConfig(epochs=50)
+    )
+    """D_w1's settings; ``epochs`` are passes over pi_1's data in pretraining."""
+    clip: float = 10.0
+
+
+class ExpertViewDiscriminator:
+    """D_w1 with the O_E normalisation it was trained with."""
+
+    def __init__(
+        self,
+        demonstrations: Demonstrations,
+        evolving: EvolvingData,
+        action_space: spaces.Space,
+        config: DiscriminatorConfig,
+        generator: torch.Generator,
+    ) -> None:
+        shape = demonstrations.observations.shape[1:]
+        self.image = is_image(shape)
+        if not self.image:  # flat views: standardise with the pooled statistics
+            pooled = np.concatenate([demonstrations.observations, evolving.expert_observations])
+            self.mean = torch.as_tensor(pooled.mean(0), dtype=torch.float32)
+            self.std = torch.as_tensor(pooled.std(0) + 1e-8, dtype=torch.float32)
+        net = ObsActDiscriminator(shape, action_space, config.hidden)
+        self.trainer = DiscriminatorTrainer(net, config, generator)
+        self.demonstrations = Samples(
+            self.prepare(demonstrations.observations),
+            torch.as_tensor(demonstrations.actions),
+            torch.ones(len(demonstrations)),
+        )
+        self.pi1 = Samples(
+            self.prepare(evolving.expert_observations),
+            torch.as_tensor(evolving.actions),
+            torch.ones(len(evolving)),
+        )
+
+    def prepare(self, views: np.ndarray) -> torch.Tensor:
+        """Raw O_E views -> the network's input (frames stay uint8; the CNN scales them)."""
+        if self.image:
+            return torch.as_tensor(views)
+        return (torch.as_tensor(views, dtype=torch.float32) - self.mean) / self.std
+
+    def pretrain(self) -> dict[str, float]:
+        """Eq. 5: expert demonstrations (1) against pi_1 under O_E (0)."""
+        return self.trainer.fit(self.demonstrations, self.pi1)
+
+    @torch.no_grad()
+    def logits(self, views: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        self.trainer.net.eval()
+        return torch.cat(
+            [
+                self.trainer.net(views[i : i + 65_536], actions[i : i + 65_536])
+                for i in range(0, len(views), 65_536)
+            ]
+        )
+
+    def prob(self, views: np.ndarray, actions: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """``D_w1`` of raw views ``(n, *O_E)`` and actions."""
+        return torch.sigmoid(self.logits(self.prepare(views), torch.as_tensor(actions)))
+
+
+def importance_weights(logits: torch.Tensor, clip: float) -> tuple[torch.Tensor, float]:
+    """alpha = exp(logit) normalised to mean 1, clipped at ``clip``, renormalised.
+
+    Returns ``(weights (n,), effective sample size / n)``.
+    """
+    log_w = logits - logits.max()  # exp without overflow; the scale cancels below
+    w = torch.exp(log_w)
+    w = w / w.mean()
+    w = torch.clamp(w, max=clip)
+    w = w / w.mean()
+    ess = float(w.sum() ** 2 / (w**2).sum()) / len(w)
+    return w, ess
