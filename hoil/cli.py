@@ -22,7 +22,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from hoil.errors import HoilError
 
@@ -246,6 +246,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
     config = RunConfig(
         env=args.env,
         method=args.method,
+        method_options=_options(args.option),
         budget_ratio=budget.ratio,
         max_queries=budget.max_queries,
         steps=args.steps,
@@ -267,6 +268,25 @@ def _cmd_train(args: argparse.Namespace) -> None:
         f"{out}: {last['step']:,} steps, return {last['eval/return_mean']:.1f}, "
         f"queries used {last['oracle/queries_used']:,} of {last['oracle/queries_allowed']:,}"
     )
+
+
+def _options(pairs: list[str]) -> dict[str, Any]:
+    """``["weighting.pretrain_steps=50", ...]`` -> nested dict (values as JSON, else text)."""
+    options: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep or not key:
+            raise HoilError(f"--option expects KEY=VALUE, got {pair!r}")
+        try:
+            value = json.loads(text)
+        except ValueError:
+            value = text
+        node = options
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return options
 
 
 def _device(choice: str) -> str:
@@ -368,6 +388,13 @@ def build_parser() -> argparse.ArgumentParser:
     train = commands.add_parser("train", help="one run of a method: a run folder, resumable")
     train.add_argument("--env", default="Hopper", help="split name (default: Hopper)")
     train.add_argument("--method", default="gail", choices=sorted(METHODS))
+    train.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="method option, e.g. update_every=1 or weighting.pretrain_steps=500 (repeatable)",
+    )
     train.add_argument("--budget-ratio", default="0.25", help="queries per env step ('inf')")
     train.add_argument("--max-queries", default=None, help="absolute cap on the queries")
     train.add_argument("--steps", type=_positive_int, default=1_000_000)

@@ -14,7 +14,7 @@ from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.ppo_l import PPOL
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.data.containers import Demonstrations, EvolvingData
-from hoil.errors import BudgetExceededError
+from hoil.errors import BudgetExceededError, HoilError
 from hoil.oracle import Budget
 from hoil.testing import counter_split, random_zoo_policy
 
@@ -160,7 +160,7 @@ def test_random_picks_stay_within_the_budget_and_skip_revealed() -> None:
 def test_weighted_and_querying_methods_run_within_budget(name: str, tmp_path) -> None:
     from hoil.algorithms.registry import make_method
 
-    method = make_method(name)
+    method = make_method(name, {"weighting": {"pretrain_steps": 20}})
     _, context = _hopper_run(method, 0, tmp_path, budget=Budget(0.25))
     metrics = context.oracle.metrics()
     assert metrics["oracle/queries_used"] <= metrics["oracle/queries_allowed"] == 128
@@ -169,3 +169,15 @@ def test_weighted_and_querying_methods_run_within_budget(name: str, tmp_path) ->
         assert 0 < method.metrics()["alpha/effective_sample_size"] <= 1
     else:
         assert metrics["oracle/queries_used"] > 0
+
+
+def test_method_options_are_checked() -> None:
+    from hoil.algorithms.registry import make_method
+
+    assert make_method("iw", {"update_every": 1}).config.update_every == 1
+    with pytest.raises(HoilError, match=r"iw.weighting: unknown option 'stepz'"):
+        make_method("iw", {"weighting": {"stepz": 1}})
+    with pytest.raises(HoilError, match="unknown method 'gial'"):
+        make_method("gial")
+    with pytest.raises(HoilError, match="takes no options"):
+        make_method("ppo-l", {"update_every": 1})

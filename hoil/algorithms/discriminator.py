@@ -65,31 +65,44 @@ class DiscriminatorTrainer:
         ]
         return torch.cat(out) if out else torch.zeros(0)
 
-    def fit(self, positives: Samples, negatives: Samples) -> dict[str, float]:
-        """One update (``epochs`` passes over the negatives); returns loss and accuracies."""
-        self.net.train()
+    def _negative_batches(self, n: int, steps: int | None) -> list[torch.Tensor]:
+        """``epochs`` shuffled passes over ``n`` negatives, or ``steps`` minibatches."""
         size = self.config.batch_size
+        batches: list[torch.Tensor] = []
+        while True:
+            order = torch.randperm(n, generator=self.generator)
+            for start in range(0, n, size):
+                batches.append(order[start : start + size])
+                if steps is not None and len(batches) == steps:
+                    return batches
+            if steps is None and len(batches) >= self.config.epochs * -(-n // size):
+                return batches
+
+    def fit(
+        self, positives: Samples, negatives: Samples, steps: int | None = None
+    ) -> dict[str, float]:
+        """One update: ``epochs`` passes over the negatives, or exactly ``steps``
+        minibatches (pretraining, whose cost must not grow with the data);
+        returns the mean loss and both sides' accuracies."""
+        self.net.train()
         losses = []
-        for _ in range(self.config.epochs):
-            order = torch.randperm(len(negatives), generator=self.generator)
-            for start in range(0, len(order), size):
-                neg = order[start : start + size]
-                pos = torch.randint(len(positives), (len(neg),), generator=self.generator)
-                logits_pos = self.net(positives.obs[pos], positives.actions[pos])
-                logits_neg = self.net(negatives.obs[neg], negatives.actions[neg])
-                w_pos = positives.weights[pos] / positives.weights[pos].mean().clamp_min(1e-8)
-                loss = (
-                    nn.functional.binary_cross_entropy_with_logits(
-                        logits_pos, torch.ones_like(logits_pos), weight=w_pos
-                    )
-                    + nn.functional.binary_cross_entropy_with_logits(
-                        logits_neg, torch.zeros_like(logits_neg), weight=negatives.weights[neg]
-                    )
-                ) / 2
-                self.optimizer.zero_grad()
-                loss.backward()
-                self.optimizer.step()
-                losses.append(loss.detach())
+        for neg in self._negative_batches(len(negatives), steps):
+            pos = torch.randint(len(positives), (len(neg),), generator=self.generator)
+            logits_pos = self.net(positives.obs[pos], positives.actions[pos])
+            logits_neg = self.net(negatives.obs[neg], negatives.actions[neg])
+            w_pos = positives.weights[pos] / positives.weights[pos].mean().clamp_min(1e-8)
+            loss = (
+                nn.functional.binary_cross_entropy_with_logits(
+                    logits_pos, torch.ones_like(logits_pos), weight=w_pos
+                )
+                + nn.functional.binary_cross_entropy_with_logits(
+                    logits_neg, torch.zeros_like(logits_neg), weight=negatives.weights[neg]
+                )
+            ) / 2
+            self.optimizer.zero_grad()
+            loss.backward()
+            self.optimizer.step()
+            losses.append(loss.detach())
         acc_pos = (self.prob(positives.obs, positives.actions) > 0.5).float().mean()
         acc_neg = (self.prob(negatives.obs, negatives.actions) <= 0.5).float().mean()
         return {

@@ -34,6 +34,7 @@ class GAIL(Method):
     """D_w2 with pi_1's O_L data as positives."""
 
     name = "gail"
+    config_class = GAILConfig
 
     def __init__(self, config: GAILConfig | None = None) -> None:
         self.config = config or GAILConfig()

@@ -28,6 +28,7 @@ class IW(GAIL):
     """D_w2 with alpha-weighted pi_1 positives."""
 
     name = "iw"
+    config_class = IWConfig
     config: IWConfig
     uses_alpha = True
     """GAIL-Rand turns this off: its pi_1 positives weigh 1."""
@@ -43,7 +44,7 @@ class IW(GAIL):
             self.config.weighting.discriminator,
             context.generator,
         )
-        stats = self.d1.pretrain()
+        stats = self.d1.pretrain(self.config.weighting.pretrain_steps)
         self._metrics.update({f"d1/{k}": v for k, v in stats.items()})
 
     def positive_weights(self, context: LearnerContext) -> torch.Tensor:

@@ -35,7 +35,8 @@ class RolloutBatch(NamedTuple):
 
     Attributes:
         obs: ``(n, *O_L shape)`` float32, normalised as the policy saw them.
-        actions: ``(n, *A)`` as PPO sampled them (unclipped for Box spaces).
+        actions: ``(n, *A)`` as PPO sampled them (unclipped for Box spaces;
+            ``(n,)`` float for Discrete ones).
         keys: ``(n,)`` int64 oracle keys of the observations (the only way to
             ask for their expert view).
         step_major_index: ``(n_steps, n_envs)`` positions in the flat arrays, for
@@ -100,7 +101,8 @@ class RelabelingRolloutBuffer(RolloutBuffer):
         n = self.buffer_size * self.n_envs
         batch = RolloutBatch(
             obs=torch.as_tensor(self.observations.reshape(n, *self.obs_shape)),
-            actions=torch.as_tensor(self.actions.reshape(n, *self.actions.shape[2:])),
+            # (n, *action shape): (n,) for Discrete, like the datasets' actions
+            actions=torch.as_tensor(self.actions.reshape(n, *self.action_space.shape)),
             keys=self.keys.reshape(n),
             step_major_index=np.arange(n).reshape(self.buffer_size, self.n_envs),
         )

@@ -31,10 +31,10 @@ from hoil.data.containers import Demonstrations, EvolvingData
 
 @dataclass(frozen=True)
 class WeightingConfig:
-    discriminator: DiscriminatorConfig = field(
-        default_factory=lambda: DiscriminatorConfig(epochs=50)
-    )
-    """D_w1's settings; ``epochs`` are passes over pi_1's data in pretraining."""
+    discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    pretrain_steps: int = 2_000
+    """Minibatches of D_w1's pretraining (a fixed count: its cost does not grow
+    with the data; 2,000 x 256 is ~25 passes over 20 MuJoCo trajectories)."""
     clip: float = 10.0
 
 
@@ -74,9 +74,9 @@ class ExpertViewDiscriminator:
             return torch.as_tensor(views)
         return (torch.as_tensor(views, dtype=torch.float32) - self.mean) / self.std
 
-    def pretrain(self) -> dict[str, float]:
+    def pretrain(self, steps: int) -> dict[str, float]:
         """Eq. 5: expert demonstrations (1) against pi_1 under O_E (0)."""
-        return self.trainer.fit(self.demonstrations, self.pi1)
+        return self.trainer.fit(self.demonstrations, self.pi1, steps=steps)
 
     @torch.no_grad()
     def logits(self, views: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:

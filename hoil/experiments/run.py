@@ -56,6 +56,8 @@ class RunConfig:
     env: str = "Hopper"
     """Split name (``Hopper``, ``Hopper-v5``, a split file)."""
     method: str = "gail"
+    method_options: dict[str, Any] = field(default_factory=dict)
+    """Overrides of the method's config (nested dicts), e.g. ``{"update_every": 1}``."""
     budget_ratio: float = 0.25
     """Queries released per learner env step (0 = none; ``inf`` = unlimited)."""
     max_queries: int | None = None
@@ -76,6 +78,7 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         Budget(self.budget_ratio, self.max_queries)  # one-line errors for bad budgets
+        make_method(self.method, self.method_options)  # and for bad methods or options
         for name in ("steps", "demos", "evolving", "segment_steps", "eval_episodes"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -182,7 +185,7 @@ class Run:
         demos = load_demonstrations(self.split, c.demos, c.seed, c.expert)
         evolving = load_evolving(self.split, c.evolving, c.seed, c.pi1)
         torch.manual_seed(c.seed)
-        self.method = make_method(c.method)
+        self.method = make_method(c.method, c.method_options)
         self.model, self.context = build_learner(
             self.split, self.method, demos, evolving, c.budget, c.ppo, c.seed, c.device
         )
