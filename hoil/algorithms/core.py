@@ -81,6 +81,8 @@ class LearnerContext:
     """The inverse (up to VecNormalize's clipping at +-10 standard deviations)."""
     generator: torch.Generator
     """The method's random source (seeded with the run)."""
+    policy: Any = None
+    """The learner's SB3 policy (for methods that train it directly: BC, LBC)."""
     log: dict[str, float] = field(default_factory=dict)
 
 
@@ -90,6 +92,10 @@ class Method(ABC):
     name: ClassVar[str]
     uses_true_reward: ClassVar[bool] = False
     """PPO-L: the learner gets the env's reward and no hook runs."""
+    offline: ClassVar[bool] = False
+    """BC: no env steps; the run calls ``fit_policy(policy, context)`` once."""
+    ppo_overrides: ClassVar[dict[str, Any]] = {}
+    """PPO settings the method needs (LBC: learning rate 0, PPO only collects)."""
 
     def setup(self, context: LearnerContext) -> None:
         """Once, before the first rollout (pretraining goes here)."""
@@ -182,7 +188,8 @@ def build_learner(
         rollout_buffer_kwargs=None
         if method.uses_true_reward
         else {"hook": hook, "keys_source": hidden},
-        **ppo.ppo_kwargs(),
+        **{**ppo.ppo_kwargs(), **method.ppo_overrides},
     )
+    context.policy = model.policy
     method.setup(context)
     return model, context

@@ -15,12 +15,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import torch
 
 from hoil.algorithms.core import LearnerContext, Method, learned_reward
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.rollout import RolloutBatch
+from hoil.errors import HoilError
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,11 @@ class GAIL(Method):
     def pretrain(self, context: LearnerContext) -> None:
         """Before training: nothing for GAIL (IW and the -Rand variants train D_w1)."""
 
+    def positive_source(self, context: LearnerContext) -> tuple[np.ndarray, np.ndarray]:
+        """D_w2's positives, raw ``(o_L, a)``: pi_1's evolving data (homogeneous GAIL:
+        the demonstrations themselves)."""
+        return context.evolving.learner_observations, context.evolving.actions
+
     def positive_weights(self, context: LearnerContext) -> torch.Tensor:
         """Weights of pi_1's samples as D_w2's positives: 1 each (IW: alpha)."""
         return torch.ones(len(context.evolving))
@@ -62,8 +69,8 @@ class GAIL(Method):
             context.learner_obs_dim, context.action_space, self.config.discriminator.hidden
         )
         self.d2 = DiscriminatorTrainer(net, self.config.discriminator, context.generator)
-        self._pi1_obs_raw = context.evolving.learner_observations
-        self._pi1_actions = torch.as_tensor(context.evolving.actions)
+        self._pi1_obs_raw, actions = self.positive_source(context)
+        self._pi1_actions = torch.as_tensor(actions)
         self._pi1_weights = self.positive_weights(context)
 
     def positives(self) -> Samples:
@@ -107,3 +114,23 @@ class GAIL(Method):
         self._metrics = dict(state["metrics"])
         self.d2.net.load_state_dict(state["d2"])
         self.d2.optimizer.load_state_dict(state["d2_optimizer"])
+
+
+class HomogeneousGAIL(GAIL):
+    """Ordinary GAIL, for a homogeneous split (``Hopper.full``: both views are the full
+    observation): D_w2's positives are the expert demonstrations themselves. A sanity
+    check of the core against the literature, not a HOIL method."""
+
+    name = "gail-homogeneous"
+
+    def positive_source(self, context: LearnerContext) -> tuple[np.ndarray, np.ndarray]:
+        split = context.split
+        if getattr(split, "expert_indices", None) != getattr(split, "learner_indices", ()):
+            raise HoilError(
+                f"gail-homogeneous needs a homogeneous split (e.g. {split.family}.full), "
+                f"not {split.name}"
+            )
+        return context.demonstrations.observations, context.demonstrations.actions
+
+    def positive_weights(self, context: LearnerContext) -> torch.Tensor:
+        return torch.ones(len(context.demonstrations))

@@ -7,9 +7,11 @@ from collections.abc import Callable
 from dataclasses import MISSING
 from typing import Any
 
+from hoil.algorithms.bc import BC
 from hoil.algorithms.core import Method
-from hoil.algorithms.gail import GAIL
+from hoil.algorithms.gail import GAIL, HomogeneousGAIL
 from hoil.algorithms.iw import IW
+from hoil.algorithms.lbc import LBC
 from hoil.algorithms.ppo_l import PPOL
 from hoil.algorithms.rand import GAILRand, IWRand
 from hoil.errors import HoilError
@@ -19,7 +21,10 @@ METHODS: dict[str, Callable[[], Method]] = {
     IW.name: IW,
     GAILRand.name: GAILRand,
     IWRand.name: IWRand,
+    BC.name: BC,
+    LBC.name: LBC,
     PPOL.name: PPOL,
+    HomogeneousGAIL.name: HomogeneousGAIL,
 }
 
 

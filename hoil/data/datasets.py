@@ -89,9 +89,10 @@ class DatasetSpec:
 
 
 def _zoo_policy(split: Split, role: str) -> tuple[ZooPolicy, Path]:
+    from hoil.splits.registry import base_split_name
     from hoil.zoo.shipped import policy_path
 
-    path = policy_path(split.name, role)
+    path = policy_path(base_split_name(split.name), role)  # Hopper.full-v5: Hopper-v5's
     return ZooPolicy.load(path), path
 
 

@@ -47,6 +47,8 @@ from hoil.zoo.acting import evaluate
 
 EVAL_SEED = 3_000_000
 """Evaluation episodes start from seeds EVAL_SEED + i (the zoo used 1e6 and 2e6)."""
+EVAL_MAX_STEPS: int | None = None
+"""Cap on an evaluation episode's steps (``None``: the env's own limit)."""
 
 
 @dataclass(frozen=True)
@@ -116,10 +118,11 @@ policy is a plain PPO that ``PPO.load`` reads without hoil's method objects."""
 
 def _reference_returns(split_name: str) -> tuple[float, float] | None:
     """(random, expert) returns of the zoo's card, for normalised scores."""
+    from hoil.splits.registry import base_split_name
     from hoil.zoo.shipped import read_card
 
     try:
-        policies = read_card(split_name)["policies"]
+        policies = read_card(base_split_name(split_name))["policies"]
     except HoilError:
         return None
     return policies["random"]["return_mean"], policies["expert"]["return_mean"]
@@ -265,7 +268,9 @@ class Run:
             actions, _ = policy.predict(venv.normalize_obs(obs), deterministic=True)
             return actions
 
-        returns = evaluate(act, self.split, "learner", self.config.eval_episodes, EVAL_SEED)
+        returns = evaluate(
+            act, self.split, "learner", self.config.eval_episodes, EVAL_SEED, EVAL_MAX_STEPS
+        )
         row = {"eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std())}
         reference = _reference_returns(self.split.name)
         if reference is not None:
@@ -281,6 +286,27 @@ class Run:
         writer.writerows(rows)
         atomic_write_text(self.out / "metrics.csv", text.getvalue())
 
+    def _train_offline(self) -> list[dict[str, Any]]:
+        """BC: fit the policy on the data (normaliser from pi_1's O_L), evaluate once."""
+        started = time.monotonic()
+        venv = self.model.get_env()
+        data = self.context.evolving.learner_observations
+        venv.obs_rms.mean, venv.obs_rms.var = data.mean(0), data.var(0)
+        venv.obs_rms.count = float(len(data))
+        self.method.fit_policy(self.model.policy, self.context)  # type: ignore[attr-defined]
+        row = {
+            "step": 0,
+            **self._evaluate(),
+            **self.context.oracle.metrics(),
+            **self.method.metrics(),
+            "time/wall_s": round(time.monotonic() - started, 1),
+        }
+        self._write_metrics([row])
+        self.model.save(self.out / "policy.zip", exclude=_NOT_SAVED)
+        venv.save(str(self.out / "vecnormalize.pkl"))
+        self.log(f"{self.config.method} {self.split.name}: return {row['eval/return_mean']:.1f}")
+        return [row]
+
     def train(self, resume: bool = False) -> list[dict[str, Any]]:
         """Train to ``config.steps``; returns the metric rows.
 
@@ -292,6 +318,8 @@ class Run:
             raise HoilError(f"{self.out}: holds a run; pass --resume to continue it")
         self._check_or_write_config()
         self._build()
+        if self.method.offline:
+            return self._train_offline()
         start, rows = self._load_checkpoint()
         started = time.monotonic()
         wall_before = rows[-1]["time/wall_s"] if rows else 0.0

@@ -15,11 +15,13 @@ A user's own split file therefore works wherever a split name does.
 from __future__ import annotations
 
 import os
+import re
+from dataclasses import replace
 from functools import cache
 from pathlib import Path
 
 from hoil.errors import SplitError
-from hoil.splits.model import Split, SplitFile, read_split_file
+from hoil.splits.model import IndexSplit, Split, SplitFile, read_split_file
 
 
 def builtin_splits_dir() -> Path:
@@ -68,8 +70,35 @@ def _from_file(spec: str) -> Split:
     return split_file.splits[0]
 
 
+FULL_SUFFIX = ".full"
+_FULL_RE = re.compile(r"(?P<family>[A-Za-z][A-Za-z0-9_]*)\.full(?:-v(?P<version>\d+))?")
+"""``Hopper.full`` / ``Hopper.full-v5``: the homogeneous split of a built-in index split."""
+
+
+def homogeneous_split(split: IndexSplit) -> IndexSplit:
+    """Both views are the full observation: the homogeneous setting of ordinary
+    imitation learning, for sanity checks against the literature (GAIL)."""
+    family, _, version = split.name.rpartition("-v")
+    everything = tuple(range(split.observation_size))
+    return replace(
+        split,
+        name=f"{family}{FULL_SUFFIX}-v{version}",
+        expert_indices=everything,
+        learner_indices=everything,
+        source=f"homogeneous: both views are the full observation of {split.name}",
+    )
+
+
+def base_split_name(name: str) -> str:
+    """The built-in split a homogeneous split derives from (``Hopper.full-v5`` -> ``Hopper-v5``)."""
+    return name.replace(f"{FULL_SUFFIX}-v", "-v")
+
+
 def load_split(spec: str | os.PathLike[str] | Split) -> Split:
     """Resolve a split name, family name or file path to a validated split.
+
+    ``<name>.full`` (``Hopper.full``, ``Hopper.full-v5``) gives the homogeneous
+    split of a built-in index split (:func:`homogeneous_split`).
 
     Raises:
         SplitError: unknown name, or any validation error of the file.
@@ -81,6 +110,12 @@ def load_split(spec: str | os.PathLike[str] | Split) -> Split:
     path = spec.partition("#")[0]
     if path.endswith(".json") or os.sep in path:  # a file; a bare word is a split name
         return _from_file(spec)
+    full = _FULL_RE.fullmatch(spec)
+    if full:
+        base = load_split(full["family"] + (f"-v{full['version']}" if full["version"] else ""))
+        if not isinstance(base, IndexSplit):
+            raise SplitError(f"{spec}: only index splits have a homogeneous (.full) form")
+        return homogeneous_split(base)
     splits = list_splits()
     key = spec.lower()
     for split in splits:

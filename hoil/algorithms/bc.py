@@ -1,0 +1,98 @@
+"""Behaviour cloning: BC (alpha-weighted, on pi_1's O_L data) and the clone step others reuse.
+
+:func:`behaviour_clone` maximises the weighted log-likelihood of demonstrated
+actions under an SB3 actor-critic policy: the warm start of IWRE's pi_2 and
+LBC's student update use it too.
+
+BC (supplement Table 2) clones pi_1's learner-view evolving data with the
+importance weights alpha of D_w1, so that the clone leans towards the expert's
+part of pi_1's behaviour. It takes no env steps: the run evaluates it once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from hoil.algorithms.core import LearnerContext
+from hoil.algorithms.iw import IW, IWConfig
+from hoil.algorithms.rollout import RolloutBatch
+
+
+def behaviour_clone(
+    policy: Any,
+    obs: torch.Tensor,
+    actions: torch.Tensor,
+    weights: torch.Tensor,
+    steps: int,
+    batch_size: int,
+    learning_rate: float,
+    generator: torch.Generator,
+) -> float:
+    """``steps`` minibatches of weighted max-likelihood on ``(obs, actions)``; the last loss.
+
+    ``obs``: ``(n, *O_L)`` normalised as the policy sees them; ``actions``:
+    ``(n, *A)``; ``weights``: ``(n,)``. Only the actor's parameters move (the
+    value head's loss is not part of it).
+    """
+    optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+    policy.set_training_mode(True)
+    loss = torch.tensor(float("nan"))
+    for _ in range(steps):
+        idx = torch.randint(len(obs), (batch_size,), generator=generator)
+        _, log_prob, _ = policy.evaluate_actions(obs[idx], actions[idx])
+        w = weights[idx]
+        loss = -(w * log_prob).sum() / w.sum().clamp_min(1e-8)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    policy.set_training_mode(False)
+    return float(loss.detach())
+
+
+@dataclass(frozen=True)
+class BCConfig(IWConfig):
+    steps: int = 10_000
+    """Minibatches of cloning."""
+    batch_size: int = 256
+    learning_rate: float = 3e-4
+    weighted: bool = True
+    """alpha-weighted (the paper's BC); ``False``: plain BC of pi_1."""
+
+
+class BC(IW):
+    """alpha-weighted behaviour cloning of pi_1's (o_L, a)."""
+
+    name = "bc"
+    config_class = BCConfig
+    config: BCConfig
+    offline = True
+
+    def __init__(self, config: BCConfig | None = None) -> None:
+        super().__init__(config or BCConfig())
+
+    @property
+    def uses_alpha(self) -> bool:  # type: ignore[override]
+        return self.config.weighted
+
+    def fit_policy(self, policy: Any, context: LearnerContext) -> dict[str, float]:
+        """Clone pi_1 into ``policy``; the normaliser is set from pi_1's data first."""
+        obs = context.normalize_learner_obs(context.evolving.learner_observations)
+        loss = behaviour_clone(
+            policy,
+            torch.as_tensor(np.asarray(obs), dtype=torch.float32),
+            torch.as_tensor(context.evolving.actions),
+            self._pi1_weights,
+            self.config.steps,
+            self.config.batch_size,
+            self.config.learning_rate,
+            context.generator,
+        )
+        self._metrics["bc/loss"] = loss
+        return self.metrics()
+
+    def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
+        raise AssertionError("BC takes no env steps; the run calls fit_policy")

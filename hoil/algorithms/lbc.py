@@ -1,0 +1,144 @@
+"""LBC, learning by cheating (supplement Table 2): a student on O_L taught by a teacher on O_E.
+
+The teacher is a privileged expert-view policy: behaviour cloning of the expert
+demonstrations (o_E, a), available in HOIL by construction. The student (the
+learner's PPO policy, on O_L) is trained DAgger-style on its own states: every
+rollout, the oracle reveals the expert view of *every* sample (LBC needs O_E
+all along, so it runs only with an unlimited budget, and its query count says
+so), the teacher labels them, and the student clones the aggregated labels.
+
+PPO only collects the rollouts here: LBC's PPO learning rate is 0, so the
+student's parameters move by the cloning step alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from torch import nn
+
+from hoil.algorithms.bc import behaviour_clone
+from hoil.algorithms.core import LearnerContext, Method
+from hoil.algorithms.nets import FrameEncoder, is_image, mlp
+from hoil.algorithms.rollout import RolloutBatch
+from hoil.errors import BudgetError
+
+
+class ExpertViewPolicy(nn.Module):
+    """The teacher: ``o_E -> action`` (mean action, or logits for discrete actions)."""
+
+    def __init__(self, shape: tuple[int, ...], action_space: spaces.Space) -> None:
+        super().__init__()
+        self.discrete = isinstance(action_space, spaces.Discrete)
+        n_out = int(action_space.n) if self.discrete else int(np.prod(action_space.shape))
+        self.encoder: nn.Module = FrameEncoder(shape) if is_image(shape) else nn.Flatten()
+        n_in = self.encoder.features if is_image(shape) else int(np.prod(shape))
+        self.head = mlp([n_in, 256, 256, n_out], nn.ReLU)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.head(self.encoder(obs).float())
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        out = self(obs)
+        return out.argmax(1) if self.discrete else out
+
+
+@dataclass(frozen=True)
+class LBCConfig:
+    teacher_steps: int = 5_000
+    """Minibatches of the teacher's cloning of the demonstrations."""
+    student_steps: int = 200
+    """Minibatches of student cloning after each rollout."""
+    batch_size: int = 256
+    learning_rate: float = 3e-4
+    aggregate: int = 100_000
+    """Latest labelled samples kept (DAgger's aggregated data set)."""
+
+
+class LBC(Method):
+    """DAgger from an expert-view teacher, reading O_E of every sample."""
+
+    name = "lbc"
+    config_class = LBCConfig
+    ppo_overrides: ClassVar[dict[str, Any]] = {"learning_rate": 0.0, "n_epochs": 1}
+
+    def __init__(self, config: LBCConfig | None = None) -> None:
+        self.config = config or LBCConfig()
+        self._metrics: dict[str, float] = {}
+
+    def setup(self, context: LearnerContext) -> None:
+        super().setup(context)
+        if not context.oracle.budget.unlimited:
+            raise BudgetError(
+                "lbc reads the expert view of every sample: run it with --budget-ratio inf"
+            )
+        demos = context.demonstrations
+        shape = tuple(demos.observations.shape[1:])
+        self.image = is_image(shape)
+        if not self.image:
+            self.mean = torch.as_tensor(demos.observations.mean(0), dtype=torch.float32)
+            self.std = torch.as_tensor(demos.observations.std(0) + 1e-8, dtype=torch.float32)
+        self.teacher = ExpertViewPolicy(shape, context.action_space)
+        self._fit_teacher(torch.as_tensor(demos.observations), torch.as_tensor(demos.actions))
+        self._obs = np.zeros((0, context.learner_obs_dim))
+        self._labels = np.zeros((0, *context.action_space.shape))
+
+    def _prepare(self, views: torch.Tensor) -> torch.Tensor:
+        return views if self.image else (views.float() - self.mean) / self.std
+
+    def _fit_teacher(self, views: torch.Tensor, actions: torch.Tensor) -> None:
+        optimizer = torch.optim.Adam(self.teacher.parameters(), lr=self.config.learning_rate)
+        g = self.context.generator
+        loss = torch.tensor(float("nan"))
+        for _ in range(self.config.teacher_steps):
+            idx = torch.randint(len(views), (self.config.batch_size,), generator=g)
+            out = self.teacher(self._prepare(views[idx]))
+            if self.teacher.discrete:
+                loss = nn.functional.cross_entropy(out, actions[idx].long())
+            else:
+                loss = nn.functional.mse_loss(out, actions[idx].float())
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+        self._metrics["lbc/teacher_loss"] = float(loss)
+
+    def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
+        views = torch.as_tensor(self.context.oracle.reveal(batch.keys))
+        labels = self.teacher.act(self._prepare(views)).numpy()
+        raw = self.context.unnormalize_learner_obs(batch.obs.numpy()).reshape(len(labels), -1)
+        keep = self.config.aggregate
+        self._obs = np.concatenate([self._obs, raw])[-keep:]
+        self._labels = np.concatenate(
+            [self._labels, labels.reshape(len(labels), *self._labels.shape[1:])]
+        )[-keep:]
+        obs, acts = self._obs, self._labels
+        normed = torch.as_tensor(self.context.normalize_learner_obs(obs), dtype=torch.float32)
+        self._metrics["lbc/student_loss"] = behaviour_clone(
+            self.context.policy,
+            normed,
+            torch.as_tensor(acts),
+            torch.ones(len(obs)),
+            self.config.student_steps,
+            self.config.batch_size,
+            self.config.learning_rate,
+            self.context.generator,
+        )
+        self._metrics["lbc/aggregated_samples"] = len(obs)
+        return torch.zeros(len(batch.obs))
+
+    def metrics(self) -> dict[str, float]:
+        return dict(self._metrics)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"teacher": self.teacher.state_dict(), "obs": self._obs, "labels": self._labels,
+                "metrics": dict(self._metrics)}  # fmt: skip
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.teacher.load_state_dict(state["teacher"])
+        self._obs, self._labels = state["obs"], state["labels"]
+        self._metrics = dict(state["metrics"])

@@ -1,0 +1,63 @@
+"""Every method end to end for a few thousand steps, on a MuJoCo split and on Qbert RAM."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from hoil.algorithms.core import PPOConfig
+from hoil.algorithms.registry import METHODS
+from hoil.experiments.run import Run, RunConfig
+from hoil.testing import random_zoo_policy
+
+QUICK = {
+    "gail": {},
+    "iw": {"weighting": {"pretrain_steps": 20}},
+    "gail-rand": {"weighting": {"pretrain_steps": 20}},
+    "iw-rand": {"weighting": {"pretrain_steps": 20}},
+    "bc": {"weighting": {"pretrain_steps": 20}, "steps": 50},
+    "lbc": {"teacher_steps": 20, "student_steps": 5},
+    "ppo-l": {},
+}
+BUDGET = {"lbc": float("inf")}
+
+
+def test_every_registered_method_is_tested() -> None:
+    assert set(METHODS) - {"gail-homogeneous"} == set(QUICK)
+
+
+@pytest.mark.parametrize(
+    ("env", "acts_on"), [("Hopper-v5", "state"), ("Qbert-v5", "learner")], ids=["hopper", "qbert"]
+)
+@pytest.mark.parametrize("method", sorted(QUICK))
+def test_method_runs_within_budget(
+    method: str, env: str, acts_on: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("HOIL_CACHE", str(tmp_path))
+    policy = tmp_path / "policy.npz"
+    random_zoo_policy(env, acts_on, seed=1, deterministic=acts_on == "state").save(policy)
+    steps = 2048
+    config = RunConfig(
+        env=env, method=method, method_options=QUICK[method], budget_ratio=BUDGET.get(method, 0.25),
+        steps=steps, seed=0, demos=2, evolving=2, expert=str(policy), pi1=str(policy),
+        segment_steps=1024, eval_episodes=1, ppo=PPOConfig(n_envs=2, n_steps=256, batch_size=128,
+        n_epochs=1),
+    )  # fmt: skip
+    if env.startswith("Qbert"):  # short episodes: 2 x 200 steps of data, evaluation capped
+        monkeypatch.setattr("hoil.data.datasets.ATARI_MAX_EPISODE_STEPS", 200)
+        monkeypatch.setattr("hoil.experiments.run.EVAL_MAX_STEPS", 300)
+    rows = Run(config, tmp_path / "run", log=lambda _: None).train()
+    last = rows[-1]
+    assert last["oracle/queries_used"] <= last["oracle/queries_allowed"]
+    if method == "bc":
+        assert last["step"] == 0 and last["oracle/steps"] == 0
+        return
+    assert last["step"] == steps and last["oracle/steps"] == steps
+    if method in ("gail-rand", "iw-rand"):
+        assert last["oracle/queries_used"] > 0
+    elif method == "lbc":
+        assert last["oracle/queries_used"] == steps  # every sample, as reported
+    else:
+        assert last["oracle/queries_used"] == 0
+    assert (tmp_path / "run" / "policy.zip").is_file()
