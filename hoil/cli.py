@@ -262,7 +262,8 @@ def _cmd_train(args: argparse.Namespace) -> None:
     )
     name = f"{config.method}-{config.to_dict()['env']}-b{args.budget_ratio}-seed{config.seed}"
     out = args.out or cache_dir() / "runs" / name
-    rows = Run(config, out).train(resume=args.resume)
+    show = sys.stderr.isatty() if args.progress is None else args.progress
+    rows = Run(config, out, progress=show).train(resume=args.resume)
     last = rows[-1]
     print(
         f"{out}: {last['step']:,} steps, return {last['eval/return_mean']:.1f}, "
@@ -411,6 +412,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--device", default="cpu", choices=["auto", "cpu", "cuda"])
     train.add_argument("--out", type=Path, help="run folder (default: the cache's runs/)")
     train.add_argument("--resume", action="store_true", help="continue the run in --out")
+    train.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: when stderr is a terminal)",
+    )
     train.set_defaults(func=_cmd_train)
 
     data = commands.add_parser("data", help="expert demonstrations and evolving data")

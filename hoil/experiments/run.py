@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from stable_baselines3.common.callbacks import BaseCallback
 
 from hoil.algorithms.core import PPOConfig, build_learner
 from hoil.algorithms.registry import make_method
@@ -150,13 +151,36 @@ def _torch_bytes(obj: Any) -> bytes:
     return buffer.getvalue()
 
 
+class _RunCallback(BaseCallback):
+    """SB3 callback of a run: the progress bar, and the method's and the oracle's
+    numbers into SB3's logger (CSV, TensorBoard) after every rollout."""
+
+    def __init__(self, run: Run) -> None:
+        super().__init__()
+        self.run = run
+
+    def _on_step(self) -> bool:
+        if self.run.progress is not None:
+            self.run.progress.update(self.training_env.num_envs)
+        return True
+
+    def _on_rollout_end(self) -> None:
+        numbers = {**self.run.method.metrics(), **self.run.context.oracle.metrics()}
+        for key, value in numbers.items():
+            self.logger.record(key, value)
+
+
 class Run:
     """A run folder and the learner it trains."""
 
-    def __init__(self, config: RunConfig, out_dir: Path, log: Any = print) -> None:
+    def __init__(
+        self, config: RunConfig, out_dir: Path, log: Any = print, progress: bool = False
+    ) -> None:
         self.config = config
         self.out = Path(out_dir)
         self.log = log
+        self.progress = None
+        self._show_progress = progress
         self.split = load_split(config.env)
 
     # ------------------------------------------------------------------ setup
@@ -321,11 +345,21 @@ class Run:
         if self.method.offline:
             return self._train_offline()
         start, rows = self._load_checkpoint()
+        if self._show_progress:
+            from tqdm import tqdm
+
+            self.progress = tqdm(
+                total=self.n_segments * self.segment,
+                initial=start * self.segment,
+                unit="step",
+                desc=f"{self.config.method} {self.split.name}",
+                dynamic_ncols=True,
+            )
         started = time.monotonic()
         wall_before = rows[-1]["time/wall_s"] if rows else 0.0
         for segment in range(start, self.n_segments):
             self._start_segment(segment)
-            self.model.learn(self.segment, reset_num_timesteps=False, progress_bar=False)
+            self.model.learn(self.segment, callback=_RunCallback(self), reset_num_timesteps=False)
             row = {
                 "step": self.model.num_timesteps,
                 **self._evaluate(),
@@ -341,6 +375,8 @@ class Run:
                 f"step {row['step']:>9,}  return {row['eval/return_mean']:9.1f}  "
                 f"queries {row['oracle/queries_used']:,}"
             )
+        if self.progress is not None:
+            self.progress.close()
         self.model.save(self.out / "policy.zip", exclude=_NOT_SAVED)
         self.model.get_env().save(str(self.out / "vecnormalize.pkl"))
         return rows

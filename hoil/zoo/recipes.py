@@ -115,7 +115,7 @@ RECIPES: dict[str, Recipe] = {
         # find the swimming gait (rl-zoo3 uses 0.9999 as well).
         Recipe("Swimmer", total_steps=1_000_000, ppo={**_MUJOCO_PPO, "gamma": 0.9999}),
         Recipe("Reacher", total_steps=1_000_000, ppo=_MUJOCO_PPO, checkpoint_every=50_000),
-        Recipe("Humanoid", total_steps=2_000_000, ppo=_MUJOCO_PPO, net_arch=(256, 256)),
+        Recipe("Humanoid", total_steps=1_000_000, ppo=_MUJOCO_PPO, net_arch=(256, 256)),
         *(
             Recipe(
                 game,
