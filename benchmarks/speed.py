@@ -71,9 +71,7 @@ def _method(env: str, method: str, steps: int, seed: int) -> tuple[float, float]
     demos = load_demonstrations(env)
     evolving = load_evolving(env)
     budget = Budget(float("inf") if method == "lbc" else 0.25)
-    model, _ = build_learner(
-        env, make_method(method), demos, evolving, budget, PPOConfig(), seed
-    )
+    model, _ = build_learner(env, make_method(method), demos, evolving, budget, PPOConfig(), seed)
     setup = time.perf_counter() - started
     started = time.perf_counter()
     model.learn(steps)

@@ -100,6 +100,48 @@ def counter_split() -> IndexSplit:
     return IndexSplit("Counter-v0", "hoil.testing:hoil-testing/Counter-v0", 4, (0, 2), (1, 3))
 
 
+class PointTargetEnv(gym.Env):
+    """A one-dimensional reaching task small enough to learn in CI.
+
+    ``obs = [x, target]``, both uniform in [-1, 1] at reset; the action moves
+    ``x`` by ``0.1 * a``, ``a`` in [-1, 1]; the reward is ``-|x - target|``; an
+    episode lasts 30 steps. :func:`point_target_expert` solves it.
+    """
+
+    length = 30
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Box(-2.0, 2.0, (2,), dtype=np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self._state = np.zeros(2)
+        self._t = 0
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self._state = self.np_random.uniform(-1, 1, 2)
+        self._t = 0
+        return self._state.copy(), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        a = float(np.clip(np.asarray(action).reshape(-1)[0], -1, 1))
+        self._state[0] = np.clip(self._state[0] + 0.1 * a, -2, 2)
+        self._t += 1
+        reward = -abs(self._state[0] - self._state[1])
+        return self._state.copy(), reward, False, self._t >= self.length, {}
+
+
+def point_target_split() -> IndexSplit:
+    """The homogeneous split of PointTarget: both views are ``[x, target]``."""
+    return IndexSplit(
+        "PointTarget.full-v0", "hoil.testing:hoil-testing/PointTarget-v0", 2, (0, 1), (0, 1)
+    )
+
+
+def point_target_expert(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """``a = clip(10 (target - x))``: reaches the target and stays (``(n, 2) -> (n, 1)``)."""
+    return np.clip(10 * (obs[:, 1:2] - obs[:, 0:1]), -1, 1).astype(np.float32)
+
+
 def random_zoo_policy(
     split_name: str, acts_on: str, seed: int = 0, hidden: int = 16, deterministic: bool = True
 ) -> Any:
@@ -145,6 +187,7 @@ def register_testing_envs() -> None:
     for env_id, entry in (
         ("hoil-testing/SentinelHopper-v5", make_sentinel_hopper),
         ("hoil-testing/Counter-v0", CounterEnv),
+        ("hoil-testing/PointTarget-v0", PointTargetEnv),
     ):
         if env_id not in gym.registry:
             gym.register(env_id, entry_point=entry, disable_env_checker=True)

@@ -16,7 +16,7 @@ from hoil.algorithms.rollout import RolloutBatch
 from hoil.data.containers import Demonstrations, EvolvingData
 from hoil.errors import BudgetExceededError, HoilError
 from hoil.oracle import Budget
-from hoil.testing import counter_split, random_zoo_policy
+from hoil.testing import PointTargetEnv, counter_split, random_zoo_policy
 
 SMALL_PPO = PPOConfig(n_envs=2, n_steps=64, batch_size=32, n_epochs=2)
 
@@ -181,3 +181,47 @@ def test_method_options_are_checked() -> None:
         make_method("gial")
     with pytest.raises(HoilError, match="takes no options"):
         make_method("ppo-l", {"update_every": 1})
+
+
+def _point_target_data(episodes: int) -> tuple[Demonstrations, EvolvingData]:
+    from hoil.data.collect import collect
+    from hoil.testing import point_target_expert, point_target_split
+
+    split = point_target_split()
+    recorded = collect(split, point_target_expert, "expert", ("expert",), episodes, seed=0)
+    obs = np.concatenate([np.stack(e.views["expert"][:-1]) for e in recorded])
+    actions = np.concatenate([np.stack(e.actions) for e in recorded])
+    starts = np.arange(episodes + 1) * PointTargetEnv.length
+    returns = np.array([sum(e.rewards) for e in recorded])
+    demos = Demonstrations(split.name, obs, actions, starts, returns)
+    return demos, EvolvingData(split.name, obs, obs, actions, starts, returns)
+
+
+@pytest.mark.slow
+def test_homogeneous_gail_learns_the_point_target_task() -> None:
+    """GAIL with expert demonstrations as positives gets most of the way to the expert."""
+    from hoil.algorithms.gail import GAILConfig, HomogeneousGAIL
+    from hoil.testing import point_target_split
+    from hoil.zoo.acting import evaluate, random_actor
+
+    split = point_target_split()
+    demos, evolving = _point_target_data(20)
+    disc = DiscriminatorConfig(epochs=10)
+    method = HomogeneousGAIL(GAILConfig(update_every=1, discriminator=disc))
+    ppo = PPOConfig(n_envs=4, n_steps=128, batch_size=64, n_epochs=5)
+    model, _context = build_learner(split, method, demos, evolving, Budget(0), ppo, seed=0)
+    losses = []
+    for _ in range(6):
+        model.learn(4096, reset_num_timesteps=False)
+        losses.append(method.metrics()["disc/loss"])
+    venv = model.get_env()
+
+    def act(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return model.policy.predict(venv.normalize_obs(obs), deterministic=True)[0]
+
+    learned = evaluate(act, split, "learner", 20, seed=100).mean()
+    random = evaluate(random_actor(split, "learner"), split, "learner", 20, seed=100).mean()
+    expert = demos.returns.mean()
+    score = (learned - random) / (expert - random)
+    assert score > 0.8, (learned, random, expert)
+    assert losses[-1] < losses[0] - 0.05  # the discriminator's loss came down

@@ -40,8 +40,9 @@ class DiscriminatorConfig:
     learning_rate: float = 3e-4
     batch_size: int = 256
     """Samples per side in a minibatch."""
-    epochs: int = 1
-    """Passes over the negatives per update."""
+    epochs: int = 5
+    """Passes over the negatives per update (one pass over a rollout is too few:
+    GAIL on the point-target test task stalls with 1 and learns with 10)."""
 
 
 class DiscriminatorTrainer:
