@@ -200,8 +200,9 @@ def _cmd_zoo_export(args: argparse.Namespace) -> None:
 def _cmd_zoo_list(args: argparse.Namespace) -> None:
     from hoil.zoo.shipped import cards_table, zoo_dir
 
-    print(f"zoo: {zoo_dir()}")
-    print(cards_table())
+    if not args.markdown:
+        print(f"zoo: {zoo_dir()}")
+    print(cards_table(markdown=args.markdown))
 
 
 # -------------------------------------------------------------------- data
@@ -380,9 +381,9 @@ def build_parser() -> argparse.ArgumentParser:
     zoo_export.add_argument("--into", type=Path, help="zoo folder (default: the package's)")
     zoo_export.add_argument("--episodes", type=_positive_int, default=50)
     zoo_export.set_defaults(func=_cmd_zoo_export)
-    zoo_commands.add_parser("list", help="the shipped policies' cards").set_defaults(
-        func=_cmd_zoo_list
-    )
+    zoo_list = zoo_commands.add_parser("list", help="the shipped policies' cards")
+    zoo_list.add_argument("--markdown", action="store_true", help="as a markdown table")
+    zoo_list.set_defaults(func=_cmd_zoo_list)
 
     from hoil.algorithms.registry import METHODS
 

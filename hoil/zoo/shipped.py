@@ -57,11 +57,11 @@ def shipped_splits() -> list[str]:
     return sorted(p.name for p in root.iterdir() if (p / "card.json").is_file())
 
 
-def cards_table() -> str:
-    """The cards as a text table (``hoil zoo list``)."""
-    rows = [
-        ("env", "algo", "acts on", "steps", "expert", "pi_1 (norm.)", "paper (norm.)", "random")
-    ]
+def cards_table(markdown: bool = False) -> str:
+    """The cards as a text table (``hoil zoo list``), or as a markdown table."""
+    header = ("env", "algo", "acts on", "steps", "expert", "pi_1 (norm.)", "paper (norm.)",
+              "random", "train min (1 core)")  # fmt: skip
+    rows = [header]
     for name in shipped_splits():
         card = read_card(name)
         p = card["policies"]
@@ -83,8 +83,13 @@ def cards_table() -> str:
                 cell("pi1"),
                 cell("paper"),
                 cell("random"),
+                f"{card['run_wall_s'] / 60:.0f}",
             )
         )
+    if markdown:
+        lines = ["| " + " | ".join(rows[0]) + " |", "|" + " --- |" * len(rows[0])]
+        lines += ["| " + " | ".join(row) + " |" for row in rows[1:]]
+        return "\n".join(lines)
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     return "\n".join(
         "  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in rows
