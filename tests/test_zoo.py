@@ -85,14 +85,15 @@ def _hopper() -> Any:
 
 
 def test_pi1_is_the_checkpoint_nearest_0_35_inside_the_range() -> None:
-    rows = [{"step": i, "mean": m} for i, m in enumerate([10.0, 25.0, 48.0, 60.0, 110.0])]
-    # random 10, expert 110: normalised 0, 0.15, 0.38, 0.5, 1.0
+    means = [52.0, 10.0, 25.0, 48.0, 60.0, 110.0]  # step 0: untrained, never pi_1 or paper
+    rows = [{"step": i, "mean": m} for i, m in enumerate(means)]
+    # random 10, expert 110: normalised (0.42), 0, 0.15, 0.38, 0.5, 1.0
     chosen = choose_roles(rows[-1], rows, 10.0, 110.0, "Swimmer")
-    assert chosen["pi1"]["step"] == 2
-    assert chosen["paper"]["step"] == 2  # 48 is nearest the paper's 52.24
-    # Nothing inside [0.2, 0.5]: the nearest to 0.35 outside it.
-    sparse = [rows[0], rows[1], rows[-1]]
-    assert choose_roles(rows[-1], sparse, 10.0, 110.0, "Qbert")["pi1"]["step"] == 1
+    assert chosen["pi1"]["step"] == 3
+    assert chosen["paper"]["step"] == 3  # 48 is nearest the paper's 52.24 (after step 0)
+    # Nothing trained inside [0.2, 0.5]: the nearest to 0.35 outside it.
+    sparse = [rows[0], rows[2], rows[-1]]
+    assert choose_roles(rows[-1], sparse, 10.0, 110.0, "Qbert")["pi1"]["step"] == 2
     assert "paper" not in choose_roles(rows[-1], sparse, 10.0, 110.0, "Qbert")
 
 

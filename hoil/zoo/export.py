@@ -63,7 +63,10 @@ def choose_roles(
 
     Candidates are evaluation rows (``step``, ``mean``) of the expert's run;
     ``r_random`` and ``r_expert`` are the measured returns that normalise them.
+    The untrained policy (step 0) is no candidate: on Reacher it stands still
+    and scores like the paper's expert, which says nothing about imitation.
     """
+    own_run = [c for c in own_run if c["step"] > 0] or own_run
 
     def closeness(c: dict[str, Any]) -> tuple[int, float]:
         """Inside the pi_1 range first, then nearest the target."""
