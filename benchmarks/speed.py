@@ -28,7 +28,7 @@ from pathlib import Path
 import torch
 
 
-def _plain_ppo(env: str, steps: int, seed: int) -> tuple[float, float]:
+def _plain_ppo(env: str, steps: int, seed: int) -> tuple[float, float, float]:
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
@@ -56,12 +56,18 @@ def _plain_ppo(env: str, steps: int, seed: int) -> tuple[float, float]:
         **ppo.ppo_kwargs(),
     )
     setup = time.perf_counter() - started
-    started = time.perf_counter()
-    model.learn(steps)
-    return setup, time.perf_counter() - started
+    return setup, *_timed_learn(model, steps)
 
 
-def _method(env: str, method: str, steps: int, seed: int) -> tuple[float, float]:
+def _timed_learn(model: object, steps: int) -> tuple[float, float]:
+    """``(wall s, CPU s)`` of ``model.learn(steps)``: CPU time is what a busy
+    machine distorts least (all env and torch work runs in this process)."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    model.learn(steps)  # type: ignore[attr-defined]
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
+def _method(env: str, method: str, steps: int, seed: int) -> tuple[float, float, float]:
     from hoil.algorithms.core import PPOConfig, build_learner
     from hoil.algorithms.registry import make_method
     from hoil.data.datasets import load_demonstrations, load_evolving
@@ -73,9 +79,7 @@ def _method(env: str, method: str, steps: int, seed: int) -> tuple[float, float]
     budget = Budget(float("inf") if method == "lbc" else 0.25)
     model, _ = build_learner(env, make_method(method), demos, evolving, budget, PPOConfig(), seed)
     setup = time.perf_counter() - started
-    started = time.perf_counter()
-    model.learn(steps)
-    return setup, time.perf_counter() - started
+    return setup, *_timed_learn(model, steps)
 
 
 def _revision() -> str:
@@ -103,18 +107,24 @@ def main() -> None:
 
     names = ["ppo (true reward)", *args.methods]
     times: dict[str, list[float]] = {name: [] for name in names}
+    cpu: dict[str, list[float]] = {name: [] for name in names}
     setups: dict[str, list[float]] = {name: [] for name in names}
     for round_ in range(args.repeats):
         for name in names:
             if name.startswith("ppo"):
-                setup, learn = _plain_ppo(args.env, args.steps, args.seed)
+                setup, learn, learn_cpu = _plain_ppo(args.env, args.steps, args.seed)
             else:
-                setup, learn = _method(args.env, name, args.steps, args.seed)
+                setup, learn, learn_cpu = _method(args.env, name, args.steps, args.seed)
             times[name].append(learn)
+            cpu[name].append(learn_cpu)
             setups[name].append(setup)
-            print(f"round {round_ + 1}: {name:<18} learn {learn:7.1f} s  setup {setup:6.1f} s")
+            print(
+                f"round {round_ + 1}: {name:<18} learn {learn:7.1f} s wall, "
+                f"{learn_cpu:7.1f} s CPU; setup {setup:6.1f} s"
+            )
 
     base = statistics.median(times[names[0]])
+    base_cpu = statistics.median(cpu[names[0]])
     lines = [
         f"# Speed on {args.env}: wall time per env step against plain PPO",
         "",
@@ -125,14 +135,15 @@ def main() -> None:
         f"- date: {time.strftime('%Y-%m-%d %H:%M')}",
         f"- {args.steps} env steps per method and round, {args.repeats} rounds, medians",
         "",
-        "| method | learn (s) | ms / env step | ratio to PPO | setup (s) |",
-        "| --- | ---: | ---: | ---: | ---: |",
+        "| method | wall (s) | CPU (s) | CPU ms / env step | ratio to PPO (CPU) "
+        "| ratio to PPO (wall) | setup (s) |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for name in names:
-        t = statistics.median(times[name])
+        t, c = statistics.median(times[name]), statistics.median(cpu[name])
         lines.append(
-            f"| {name} | {t:.1f} | {1000 * t / args.steps:.3f} | {t / base:.2f} | "
-            f"{statistics.median(setups[name]):.1f} |"
+            f"| {name} | {t:.1f} | {c:.1f} | {1000 * c / args.steps:.3f} | {c / base_cpu:.2f} "
+            f"| {t / base:.2f} | {statistics.median(setups[name]):.1f} |"
         )
     report = "\n".join(lines) + "\n"
     print(report)

@@ -144,16 +144,17 @@ def test_importance_weights_mean_one_clipped_with_ess() -> None:
     assert ess == pytest.approx(float(w.sum() ** 2 / (w**2).sum()) / 4)
 
 
-def test_random_picks_stay_within_the_budget_and_skip_revealed() -> None:
-    from hoil.algorithms.rand import random_picks
+def test_random_queries_stay_within_the_budget_and_skip_revealed() -> None:
+    from hoil.algorithms.queries import Candidates, random_queries
 
     g = torch.Generator().manual_seed(0)
     revealed = np.zeros(10, dtype=bool)
     revealed[:4] = True
-    picks = random_picks(np.arange(10), revealed, 3.7, g)
+    c = Candidates(np.arange(10), revealed, np.zeros(10))
+    picks = random_queries(c, 3.7, g)
     assert len(picks) == 3 and not revealed[picks].any() and len(set(picks)) == 3
-    assert len(random_picks(np.arange(10), revealed, float("inf"), g)) == 6
-    assert len(random_picks(np.arange(10), revealed, 0.0, g)) == 0
+    assert len(random_queries(c, float("inf"), g)) == 6
+    assert len(random_queries(c, 0.0, g)) == 0
 
 
 @pytest.mark.parametrize("name", ["iw", "gail-rand", "iw-rand"])

@@ -17,21 +17,10 @@ import torch
 from hoil.algorithms.core import LearnerContext
 from hoil.algorithms.discriminator import Samples
 from hoil.algorithms.iw import IW
+from hoil.algorithms.queries import Candidates, random_queries
 from hoil.algorithms.rollout import RolloutBatch
 
 QUERY_BUFFER = 5_000
-
-
-def random_picks(
-    keys: np.ndarray, revealed: np.ndarray, budget: float, generator: torch.Generator
-) -> np.ndarray:
-    """Indices into ``keys`` of at most ``floor(budget)`` unrevealed samples, uniformly."""
-    candidates = np.flatnonzero(~revealed)
-    k = int(min(len(candidates), np.floor(budget)))
-    if k <= 0:
-        return np.empty(0, dtype=np.int64)
-    order = torch.randperm(len(candidates), generator=generator).numpy()
-    return candidates[order[:k]]
 
 
 class IWRand(IW):
@@ -45,8 +34,8 @@ class IWRand(IW):
 
     def before_update(self, batch: RolloutBatch) -> None:
         oracle = self.context.oracle
-        picks = random_picks(batch.keys, oracle.is_revealed(batch.keys), oracle.remaining,
-                             self.context.generator)  # fmt: skip
+        candidates = Candidates(batch.keys, oracle.is_revealed(batch.keys), np.zeros(0))
+        picks = random_queries(candidates, oracle.remaining, self.context.generator)
         self._metrics["queries/asked_this_rollout"] = len(picks)
         if len(picks) == 0:
             return

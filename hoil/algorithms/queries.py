@@ -1,0 +1,120 @@
+"""Query strategies: which of a rollout's samples to buy the expert view of.
+
+A strategy sees the rollout's candidates (oracle keys, which of them were
+revealed before, the discriminators' outputs) and the budget it may spend now,
+and returns the indices to query. It never sees an expert view: the method
+asks the oracle for the ones it picked. A new strategy is a function of a few
+lines registered under a name::
+
+    @register("highest-d2")
+    def highest_d2(c: Candidates, budget: float, generator: torch.Generator) -> np.ndarray:
+        return top(c, c.d2, budget)
+
+Shipped: ``none``, ``random`` (GAIL-Rand, IW-Rand), ``rejection-guided``
+(IWRE: ``D_w2 > 0.5`` and ``g2 > 0.5``, highest ``D_w2 * g2`` first) and
+``lowest-margin`` (``|D_w2 - 0.5|`` smallest first: the samples D_w2 is least sure
+of).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from hoil.errors import HoilError
+
+
+class Candidates(NamedTuple):
+    """A rollout's samples as a strategy sees them; arrays of shape ``(n,)``.
+
+    Attributes:
+        keys: oracle keys.
+        revealed: whether each was revealed before (re-asking is free but useless).
+        d2: ``D_w2(o_L, a)``, the learner-view discriminator's expert probability.
+        g2: ``g2(o_L, a)``, the learner-view rejection model's acceptance, or
+            ``None`` for methods without one.
+    """
+
+    keys: np.ndarray
+    revealed: np.ndarray
+    d2: np.ndarray
+    g2: np.ndarray | None = None
+
+
+Strategy = Callable[[Candidates, float, torch.Generator], np.ndarray]
+"""``(candidates, budget, generator) -> indices (k,)`` with ``k <= floor(budget)``."""
+
+STRATEGIES: dict[str, Strategy] = {}
+
+
+def register(name: str) -> Callable[[Strategy], Strategy]:
+    def add(strategy: Strategy) -> Strategy:
+        STRATEGIES[name] = strategy
+        return strategy
+
+    return add
+
+
+def get_strategy(name: str) -> Strategy:
+    try:
+        return STRATEGIES[name]
+    except KeyError:
+        known = ", ".join(sorted(STRATEGIES))
+        raise HoilError(f"unknown query strategy {name!r}; known: {known}") from None
+
+
+def _allowance(budget: float) -> int:
+    return 0 if budget <= 0 else (2**62 if np.isinf(budget) else int(np.floor(budget)))
+
+
+def top(
+    candidates: Candidates,
+    score: np.ndarray,
+    budget: float,
+    eligible: np.ndarray | None = None,
+) -> np.ndarray:
+    """The unrevealed (and ``eligible``) candidates of highest ``score``, at most ``budget``."""
+    mask = ~candidates.revealed if eligible is None else (~candidates.revealed & eligible)
+    pool = np.flatnonzero(mask)
+    k = min(len(pool), _allowance(budget))
+    if k == 0:
+        return np.empty(0, dtype=np.int64)
+    order = np.argsort(-score[pool], kind="stable")  # ties: the earlier sample first
+    return pool[order[:k]]
+
+
+@register("none")
+def no_queries(candidates: Candidates, budget: float, generator: torch.Generator) -> np.ndarray:
+    return np.empty(0, dtype=np.int64)
+
+
+@register("random")
+def random_queries(candidates: Candidates, budget: float, generator: torch.Generator) -> np.ndarray:
+    """Uniformly among the unrevealed samples."""
+    pool = np.flatnonzero(~candidates.revealed)
+    k = min(len(pool), _allowance(budget))
+    if k == 0:
+        return np.empty(0, dtype=np.int64)
+    order = torch.randperm(len(pool), generator=generator).numpy()
+    return pool[order[:k]]
+
+
+@register("rejection-guided")
+def rejection_guided(
+    candidates: Candidates, budget: float, generator: torch.Generator
+) -> np.ndarray:
+    """IWRE's rule: predicted latent demonstrations (D_w2 > 0.5, g2 > 0.5), highest
+    ``D_w2 * g2`` first."""
+    if candidates.g2 is None:
+        raise HoilError("rejection-guided queries need a rejection model g2")
+    eligible = (candidates.d2 > 0.5) & (candidates.g2 > 0.5)
+    return top(candidates, candidates.d2 * candidates.g2, budget, eligible)
+
+
+@register("lowest-margin")
+def lowest_margin(candidates: Candidates, budget: float, generator: torch.Generator) -> np.ndarray:
+    """Uncertainty sampling: ``|D_w2 - 0.5|`` smallest first."""
+    return top(candidates, -np.abs(candidates.d2 - 0.5), budget)

@@ -1,0 +1,47 @@
+"""Query strategies: the rule, the budget, the order, revealed samples skipped."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from hoil.algorithms.queries import STRATEGIES, Candidates, get_strategy
+from hoil.errors import HoilError
+
+G = torch.Generator().manual_seed(0)
+
+
+def _candidates(revealed: list[int] | None = None) -> Candidates:
+    d2 = np.array([0.9, 0.6, 0.4, 0.8, 0.55, 0.95])
+    g2 = np.array([0.9, 0.9, 0.9, 0.4, 0.8, 0.6])
+    mask = np.zeros(6, dtype=bool)
+    mask[revealed or []] = True
+    return Candidates(np.arange(100, 106), mask, d2, g2)
+
+
+def test_rejection_guided_takes_predicted_latent_demonstrations_best_first() -> None:
+    rule = get_strategy("rejection-guided")
+    # eligible: d2 > .5 and g2 > .5 -> 0 (.81), 1 (.54), 4 (.44), 5 (.57); 3 has g2 .4, 2 d2 .4
+    assert rule(_candidates(), 10, G).tolist() == [0, 5, 1, 4]
+    assert rule(_candidates(), 2.9, G).tolist() == [0, 5]  # within floor(budget)
+    assert rule(_candidates(revealed=[0]), 2, G).tolist() == [5, 1]  # revealed skipped
+    assert rule(_candidates(), 0, G).tolist() == []
+    with pytest.raises(HoilError, match="need a rejection model"):
+        rule(_candidates()._replace(g2=None), 1, G)
+
+
+def test_lowest_margin_prefers_the_uncertain() -> None:
+    rule = get_strategy("lowest-margin")
+    assert rule(_candidates(), 3, G).tolist() == [4, 1, 2]  # |d2 - .5| = .05, .1, .1 (ties: earlier)
+
+
+def test_every_strategy_respects_the_budget_and_the_revealed() -> None:
+    for name, rule in STRATEGIES.items():
+        for budget in (0, 1, 2.5, float("inf")):
+            picks = rule(_candidates(revealed=[1]), budget, G)
+            assert len(picks) <= (6 if np.isinf(budget) else int(budget)), name
+            assert 1 not in picks.tolist() and len(set(picks.tolist())) == len(picks)
+    assert get_strategy("none")(_candidates(), 5, G).tolist() == []
+    with pytest.raises(HoilError, match="unknown query strategy 'best'"):
+        get_strategy("best")
