@@ -33,7 +33,8 @@ def test_rejection_guided_takes_predicted_latent_demonstrations_best_first() -> 
 
 def test_lowest_margin_prefers_the_uncertain() -> None:
     rule = get_strategy("lowest-margin")
-    assert rule(_candidates(), 3, G).tolist() == [4, 1, 2]  # |d2 - .5| = .05, .1, .1 (ties: earlier)
+    # |d2 - .5| = .05, .1, .1 (a tie: the earlier sample first)
+    assert rule(_candidates(), 3, G).tolist() == [4, 1, 2]
 
 
 def test_every_strategy_respects_the_budget_and_the_revealed() -> None:
