@@ -1,0 +1,83 @@
+"""Learning with rejection (Eq. 17-19): the selective loss and the three-way labels.
+
+A rejection model ``g`` (g1 on O_E, g2 on O_L) outputs an acceptance probability.
+It learns to reject the overlap region O of expert and pi_1 supports, where the
+discriminator is unsure and importance weighting is the right tool, and to
+accept H (expert-only support: latent demonstrations) and N (non-expert).
+
+For a batch of m samples, with ``D = sigmoid(logit)`` and binary targets y::
+
+    coverage  phi(g) = mean_i g(x_i)
+    risk      r(D, g) = mean_i [ bce(D(x_i), y_i) * g(x_i) ] / phi(g)
+    loss      L = r(D, g) + lambda * max(0, c - phi(g))**2        (c = 0.8, lambda = 1)
+
+Our reading for samples whose three-way label is known (method.md): a label O
+(0) adds a binary cross-entropy term pushing g towards 0, a label H (+1) or N
+(-1) one pushing g towards 1. That term is added with weight ``label_weight``
+(1 by default) and only over the samples that carry a known label.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+from torch import nn
+
+H, O, N = 1, 0, -1  # noqa: E741 - the paper's names for the three regions
+"""Three-way labels: latent demonstration, overlap (rejected), non-expert."""
+
+
+class RejectionLoss(NamedTuple):
+    total: torch.Tensor
+    risk: torch.Tensor
+    coverage: torch.Tensor
+    coverage_penalty: torch.Tensor
+    label_term: torch.Tensor
+
+
+def three_way_labels(d: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+    """``y3 = sign(D - 0.5) * [g > 0.5]``: +1 H, 0 O, -1 N (int64, shape of ``d``).
+
+    ``D = 0.5`` exactly has no side; it is labelled O like a rejected sample.
+    """
+    return (torch.sign(d - 0.5) * (g > 0.5)).long()
+
+
+def selective_loss(
+    d_logits: torch.Tensor,
+    g: torch.Tensor,
+    targets: torch.Tensor,
+    known_labels: torch.Tensor | None = None,
+    coverage_target: float = 0.8,
+    penalty: float = 1.0,
+    label_weight: float = 1.0,
+) -> RejectionLoss:
+    """Eq. 17-19 on a batch.
+
+    Args:
+        d_logits: ``(m,)`` the discriminator's logits.
+        g: ``(m,)`` acceptance probabilities in [0, 1].
+        targets: ``(m,)`` binary targets of D (1 = expert side).
+        known_labels: ``(m,)`` three-way labels (+1/0/-1) where known, any other
+            value (e.g. 2) where not; ``None``: none known.
+        coverage_target: c.
+        penalty: lambda.
+        label_weight: weight of the known-label term on g.
+    """
+    bce = nn.functional.binary_cross_entropy_with_logits(
+        d_logits, targets.float(), reduction="none"
+    )
+    coverage = g.mean()
+    risk = (bce * g).mean() / coverage.clamp_min(1e-8)
+    coverage_penalty = penalty * torch.clamp(coverage_target - coverage, min=0.0) ** 2
+    label_term = torch.zeros((), dtype=g.dtype)
+    if known_labels is not None:
+        known = (known_labels == H) | (known_labels == O) | (known_labels == N)
+        if known.any():
+            accept = (known_labels[known] != O).to(g.dtype)  # H, N -> 1; O -> 0
+            label_term = label_weight * nn.functional.binary_cross_entropy(
+                g[known].clamp(1e-6, 1 - 1e-6), accept
+            )
+    total = risk + coverage_penalty + label_term
+    return RejectionLoss(total, risk, coverage, coverage_penalty, label_term)
