@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from hoil.algorithms.rejection import H, N, O, selective_loss, three_way_labels  # noqa: E741
+from hoil.algorithms.rejection import H, N, O, selective_loss, three_way_labels
 
 
 def test_three_way_labels() -> None:
