@@ -16,6 +16,7 @@ QUICK = {
     "iw": {"weighting": {"pretrain_steps": 20}},
     "gail-rand": {"weighting": {"pretrain_steps": 20}},
     "iw-rand": {"weighting": {"pretrain_steps": 20}},
+    "iwre": {"weighting": {"pretrain_steps": 20}, "rejection_pretrain_steps": 20, "bc_steps": 20},
     "bc": {"weighting": {"pretrain_steps": 20}, "steps": 50},
     "lbc": {"teacher_steps": 20, "student_steps": 5},
     "ppo-l": {},
@@ -56,6 +57,8 @@ def test_method_runs_within_budget(
     assert last["step"] == steps and last["oracle/steps"] == steps
     if method in ("gail-rand", "iw-rand"):
         assert last["oracle/queries_used"] > 0
+    elif method == "iwre":
+        pass  # queries only what D_w2 and g2 call latent demonstrations: maybe none here
     elif method == "lbc":
         assert last["oracle/queries_used"] == steps  # every sample, as reported
     else:

@@ -11,6 +11,7 @@ from hoil.algorithms.bc import BC
 from hoil.algorithms.core import Method
 from hoil.algorithms.gail import GAIL, HomogeneousGAIL
 from hoil.algorithms.iw import IW
+from hoil.algorithms.iwre import IWRE
 from hoil.algorithms.lbc import LBC
 from hoil.algorithms.ppo_l import PPOL
 from hoil.algorithms.rand import GAILRand, IWRand
@@ -19,6 +20,7 @@ from hoil.errors import HoilError
 METHODS: dict[str, Callable[[], Method]] = {
     GAIL.name: GAIL,
     IW.name: IW,
+    IWRE.name: IWRE,
     GAILRand.name: GAILRand,
     IWRand.name: IWRand,
     BC.name: BC,

@@ -1,0 +1,64 @@
+"""IWRE: GAIL as its degenerate case, and a run that queries by the rejection rule."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hoil.algorithms.core import PPOConfig, build_learner
+from hoil.algorithms.gail import GAIL
+from hoil.algorithms.iwre import IWRE, IWREConfig
+from hoil.data.datasets import load_demonstrations, load_evolving
+from hoil.oracle import Budget
+from hoil.testing import random_zoo_policy
+
+PPO = PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=2)
+
+
+def _data(tmp_path: Path) -> tuple:
+    expert, weak = tmp_path / "expert.npz", tmp_path / "weak.npz"
+    random_zoo_policy("Hopper-v5", "state", seed=1).save(expert)
+    random_zoo_policy("Hopper-v5", "state", seed=2).save(weak)
+    demos = load_demonstrations("Hopper", 3, policy=str(expert), cache=tmp_path)
+    evolving = load_evolving("Hopper", 3, policy=str(weak), cache=tmp_path)
+    return demos, evolving
+
+
+def _train(method, demos, evolving, budget: Budget) -> tuple:
+    torch.manual_seed(0)
+    model, context = build_learner("Hopper", method, demos, evolving, budget, PPO, seed=5)
+    model.learn(1024)
+    params = torch.cat([p.detach().flatten() for p in model.policy.parameters()])
+    return params, method.metrics(), context.oracle.metrics()
+
+
+def test_iwre_without_weights_rejection_warm_start_or_budget_is_gail(tmp_path: Path) -> None:
+    demos, evolving = _data(tmp_path)
+    gail = _train(GAIL(), demos, evolving, Budget(0))
+    off = IWREConfig(importance_weights=False, rejection=False, warm_start=False)
+    iwre = _train(IWRE(off), demos, evolving, Budget(0))
+    torch.testing.assert_close(iwre[0], gail[0], rtol=0, atol=0)  # the same policy, exactly
+    shared = set(gail[1]) & set(iwre[1])
+    assert shared >= {"disc/loss", "disc/accuracy_expert_side", "disc/d_learner_mean"}
+    assert {k: iwre[1][k] for k in shared} == {k: gail[1][k] for k in shared}
+    assert iwre[2] == gail[2]
+    # ... and any one of the parts switched on changes the numbers
+    weighted = _train(IWRE(IWREConfig(rejection=False, warm_start=False)), demos, evolving,
+                      Budget(0))  # fmt: skip
+    assert not torch.equal(weighted[0], gail[0])
+
+
+def test_iwre_queries_by_the_rejection_rule_within_budget(tmp_path: Path) -> None:
+    demos, evolving = _data(tmp_path)
+    config = IWREConfig(rejection_pretrain_steps=50, bc_steps=50, buffer_size=100)
+    method = IWRE(config)
+    _, metrics, oracle = _train(method, demos, evolving, Budget(0.25))
+    assert oracle["oracle/queries_used"] <= oracle["oracle/queries_allowed"] == 256
+    assert {"g1/loss", "g2/coverage", "warm_start/bc_loss", "alpha/effective_sample_size"} <= set(
+        metrics
+    )
+    shares = [metrics[f"pi1/share_{x}"] for x in "HON"]
+    assert np.isclose(sum(shares), 1.0)
+    assert oracle["oracle/queries_used"] > 0  # some samples passed D_w2 > .5 and g2 > .5
