@@ -258,6 +258,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
         pi1=args.pi1,
         segment_steps=args.segment_steps,
         eval_episodes=args.eval_episodes,
+        diagnostics=args.diagnostics,
         ppo=PPOConfig(n_envs=args.n_envs),
         device=_device(args.device),
     )
@@ -408,6 +409,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--segment-steps", type=_positive_int, default=50_000,
                        help="env steps between evaluation + checkpoint")  # fmt: skip
     train.add_argument("--eval-episodes", type=_positive_int, default=10)
+    train.add_argument(
+        "--diagnostics",
+        action="store_true",
+        help="log IWRE's H/O/N curves (privileged, evaluation only; never charged)",
+    )
     train.add_argument("--n-envs", type=_positive_int, default=8)
     train.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
     train.add_argument("--device", default="cpu", choices=["auto", "cpu", "cuda"])

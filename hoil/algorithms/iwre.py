@@ -202,6 +202,17 @@ class IWRE(IW):
         g = self._accept(self.g1, self.d1.pi1.obs, self.d1.pi1.actions)
         return three_way_labels(d, g)
 
+    def expert_view_labels(self, views: np.ndarray, actions: torch.Tensor) -> torch.Tensor:
+        """Three-way labels from D_w1 and g1 of raw expert views (diagnostics only)."""
+        prepared = self.d1.prepare(views)
+        d1 = torch.sigmoid(self.d1.logits(prepared, actions))
+        return three_way_labels(d1, self._accept(self.g1, prepared, actions))
+
+    def learner_view_labels(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Three-way labels from D_w2 and g2 of normalised learner observations."""
+        d2 = self.d2.prob(obs, actions)
+        return three_way_labels(d2, self._accept(self.g2, obs, actions))
+
     # ---------------------------------------------------------------- training
 
     def before_update(self, batch: RolloutBatch) -> None:

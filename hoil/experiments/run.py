@@ -76,6 +76,9 @@ class RunConfig:
     segment_steps: int = 50_000
     """Env steps between evaluations and checkpoints (rounded up to whole rollouts)."""
     eval_episodes: int = 10
+    diagnostics: bool = False
+    """Log IWRE's H/O/N curves (privileged: evaluation harness only, see
+    :mod:`hoil.experiments.diagnostics`)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     device: str = "cpu"
 
@@ -300,6 +303,11 @@ class Run:
         if reference is not None:
             low, high = reference
             row["eval/normalised"] = (row["eval/return_mean"] - low) / (high - low)
+        if self.config.diagnostics and hasattr(self.method, "learner_view_labels"):
+            from hoil.experiments.diagnostics import iwre_hon, rollout_both_views
+
+            views = rollout_both_views(self.split, act, 2, EVAL_SEED, EVAL_MAX_STEPS)
+            row.update(iwre_hon(self.method, venv.normalize_obs, views))
         return row
 
     def _write_metrics(self, rows: list[dict[str, Any]]) -> None:

@@ -1,0 +1,80 @@
+"""Privileged diagnostics of IWRE: the H/O/N accuracy and percentage curves (supplement sec. 5).
+
+For a batch of m learner samples, each seen through both views (x~ its expert
+view, x- its learner view), the expert-view models label it
+``L1 = three_way(D_w1(x~), g1(x~))`` and the learner-view models
+``L2 = three_way(D_w2(x-), g2(x-))``. Then, for k in {H, O, N}::
+
+    Accuracy_k   = #{L1 == k and L2 == k} / #{L1 == k}        (Eqs. 3-5)
+    Percentage_k = #{L1 == k} / m                              (Eqs. 6-8)
+
+They need the expert view of the learner's own samples, which the learner may
+only buy from the oracle. So they are computed here, in the evaluation
+harness, from a separate paired-view env the harness owns: nothing here is
+charged to the oracle, read by the learner, or fed back into learning.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from hoil.algorithms.rejection import H, N, O
+from hoil.envs.views import EXPERT, LEARNER, make_paired_env
+
+REGIONS = (("H", H), ("O", O), ("N", N))
+
+
+def hon_metrics(expert_labels: np.ndarray, learner_labels: np.ndarray) -> dict[str, float]:
+    """Eqs. 3-8 from the two labelings of the same m samples (values +1/0/-1).
+
+    An accuracy whose region is empty is ``nan`` (0 of 0).
+    """
+    m = len(expert_labels)
+    out: dict[str, float] = {}
+    for name, value in REGIONS:
+        in_region = expert_labels == value
+        n = int(in_region.sum())
+        hits = int((in_region & (learner_labels == value)).sum())
+        out[f"hon/accuracy_{name}"] = hits / n if n else float("nan")
+        out[f"hon/percentage_{name}"] = n / m if m else float("nan")
+    return out
+
+
+def rollout_both_views(
+    split: Any, act: Any, episodes: int, seed: int, max_steps: int | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roll the learner's policy (``act`` on raw O_L) in a paired env the harness owns.
+
+    Returns ``(expert views (m, *O_E), learner observations (m, *O_L), actions (m, *A))``.
+    """
+    env = make_paired_env(split)
+    rng = np.random.default_rng(seed)
+    expert, learner, actions = [], [], []
+    try:
+        for i in range(episodes):
+            obs, _ = env.reset(seed=seed + i)
+            done, steps = False, 0
+            while not done:
+                action = act(obs[LEARNER][None], rng)[0]
+                expert.append(obs[EXPERT])
+                learner.append(obs[LEARNER])
+                actions.append(np.asarray(action))
+                obs, _, terminated, truncated, _ = env.step(action)
+                steps += 1
+                done = terminated or truncated or (max_steps is not None and steps >= max_steps)
+    finally:
+        env.close()
+    return np.stack(expert), np.stack(learner), np.stack(actions)
+
+
+def iwre_hon(method: Any, normalize: Any, views: tuple[np.ndarray, ...]) -> dict[str, float]:
+    """The H/O/N metrics of an IWRE method on samples from :func:`rollout_both_views`."""
+    expert, learner, actions = views
+    acts = torch.as_tensor(actions)
+    l1 = method.expert_view_labels(expert, acts).numpy()
+    obs = torch.as_tensor(normalize(learner), dtype=torch.float32)
+    l2 = method.learner_view_labels(obs, acts).numpy()
+    return hon_metrics(l1, l2)

@@ -1,0 +1,53 @@
+"""H/O/N diagnostics: Eqs. 3-8 by hand, and the harness leaves the oracle untouched."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hoil.experiments.diagnostics import hon_metrics
+
+
+def test_hon_metrics_by_hand() -> None:
+    expert = np.array([1, 1, 1, 0, 0, -1, -1, -1, -1, 0])
+    learner = np.array([1, 0, 1, 0, 1, -1, 0, -1, 1, 0])
+    m = hon_metrics(expert, learner)
+    assert m["hon/percentage_H"] == 0.3 and m["hon/percentage_O"] == 0.3
+    assert m["hon/percentage_N"] == 0.4
+    assert m["hon/accuracy_H"] == pytest.approx(2 / 3)
+    assert m["hon/accuracy_O"] == pytest.approx(2 / 3)
+    assert m["hon/accuracy_N"] == pytest.approx(2 / 4)
+    empty = hon_metrics(np.array([1, 1]), np.array([1, 0]))
+    assert math.isnan(empty["hon/accuracy_N"]) and empty["hon/percentage_N"] == 0
+
+
+def test_diagnostics_are_logged_and_charge_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hoil.algorithms.core import PPOConfig
+    from hoil.experiments.run import Run, RunConfig
+    from hoil.testing import random_zoo_policy
+
+    monkeypatch.setenv("HOIL_CACHE", str(tmp_path))
+    policy = tmp_path / "p.npz"
+    random_zoo_policy("Hopper-v5", "state", seed=1).save(policy)
+    options = {"weighting": {"pretrain_steps": 20}, "rejection_pretrain_steps": 20,
+               "bc_steps": 20}  # fmt: skip
+    rows = {}
+    for diagnostics in (False, True):
+        config = RunConfig(
+            env="Hopper", method="iwre", method_options=options, budget_ratio=0.1, steps=1024,
+            demos=2, evolving=2, expert=str(policy), pi1=str(policy), segment_steps=512,
+            eval_episodes=1, diagnostics=diagnostics,
+            ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
+        )  # fmt: skip
+        rows[diagnostics] = Run(config, tmp_path / str(diagnostics), log=lambda _: None).train()
+    with_hon = rows[True][-1]
+    assert {"hon/accuracy_H", "hon/percentage_O"} <= set(with_hon)
+    assert sum(with_hon[f"hon/percentage_{k}"] for k in "HON") == pytest.approx(1.0)
+    # The privileged diagnostics changed nothing the learner sees or spends.
+    for key in ("eval/return_mean", "oracle/queries_used", "oracle/steps", "disc/loss"):
+        assert rows[True][-1][key] == rows[False][-1][key]
