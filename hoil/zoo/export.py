@@ -37,6 +37,8 @@ EXPORT_SEED = 2_000_000
 """Card episodes start from seeds EXPORT_SEED + i (training evaluated from 1,000,000)."""
 PI1_RANGE = (0.2, 0.5)
 PI1_TARGET = 0.35
+PI1_TRIES = 4
+"""pi_1 candidates measured over the card's episodes at most, nearest first."""
 PAPER_EXPERT_RETURN = {
     "Hopper": 709.96,
     "Humanoid": 539.20,
@@ -75,6 +77,7 @@ def choose_roles(
         return (0 if inside else 1, abs(score - PI1_TARGET))
 
     chosen = {"expert": best, "pi1": min(own_run, key=closeness)}
+    chosen["pi1_ranking"] = sorted(own_run, key=closeness)  # type: ignore[assignment]
     if family in PAPER_EXPERT_RETURN:
         target = PAPER_EXPERT_RETURN[family]
         chosen["paper"] = min(own_run, key=lambda c: abs(c["mean"] - target))
@@ -125,9 +128,26 @@ def export(
     r_random, r_expert = random["return_mean"], expert["return_mean"]
 
     chosen = choose_roles(best, own_run, r_random, r_expert, split.family)
+    ranking = chosen.pop("pi1_ranking")
+    # A checkpoint's few evaluation episodes are noisy (Humanoid: 316 on 5, 423 on 50):
+    # measure the best-ranked pi_1 candidates until one lands inside the range.
+    tried: list[tuple[dict[str, Any], dict[str, Any]]] = []
+    for c in ranking[:PI1_TRIES]:
+        log(f"{split.name}: measuring pi1 candidate (step {c['step']})")
+        measured = _measure(load(c).act, split, acts_on, episodes)
+        tried.append((c, measured))
+        if PI1_RANGE[0] <= _normalised(measured["return_mean"], r_random, r_expert) <= PI1_RANGE[1]:
+            break
+    pi1, pi1_measured = min(
+        tried,
+        key=lambda t: abs(_normalised(t[1]["return_mean"], r_random, r_expert) - PI1_TARGET)
+        + (0 if PI1_RANGE[0] <= _normalised(t[1]["return_mean"], r_random, r_expert)
+           <= PI1_RANGE[1] else 10),
+    )  # fmt: skip
+    chosen["pi1"] = pi1
     policies: dict[str, Any] = {}
     for role, c in chosen.items():
-        measured = expert if role == "expert" else None
+        measured = expert if role == "expert" else pi1_measured if role == "pi1" else None
         if measured is None:
             log(f"{split.name}: measuring {role} (step {c['step']})")
             measured = _measure(load(c).act, split, acts_on, episodes)
@@ -140,6 +160,9 @@ def export(
             "normalised": round(_normalised(measured["return_mean"], r_random, r_expert), 4),
         }
     policies["random"] = {**random, "normalised": 0.0}
+    policies["pi1"]["candidates_measured"] = [
+        {"step": int(c["step"]), "return_mean": m["return_mean"]} for c, m in tried
+    ]
 
     config = best["config"]
     family = split.family
