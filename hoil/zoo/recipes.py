@@ -119,7 +119,7 @@ RECIPES: dict[str, Recipe] = {
         *(
             Recipe(
                 game,
-                total_steps=1_500_000,
+                total_steps=1_000_000,
                 acts_on="learner",
                 ppo=_ATARI_RAM_PPO,
                 activation="relu",
