@@ -5,7 +5,8 @@ runs at about 65 env steps/s on Hopper, PPO with 8 sub-envs at about 2,300; PPO
 with a few million steps reaches the experts the zoo needs in tens of minutes.
 The starting points are the CleanRL / SB3 defaults for MuJoCo (64x64 tanh, GAE,
 observation and reward normalisation, a linearly annealed learning rate) and the
-PPO Atari settings (128 steps x 8 envs, 4 epochs, clip 0.1, entropy 0.01).
+PPO Atari settings (128 steps x 8 envs, 4 epochs, entropy 0.01), with RAM
+scaled by 1/255 rather than normalised, a learning rate of 1e-3 and clip 0.2.
 
 What an expert acts on (``acts_on``) is part of the recipe:
 
@@ -46,6 +47,11 @@ class Recipe:
     activation: Literal["tanh", "relu"] = "tanh"
     log_std_init: float = 0.0
     normalize_reward: bool = True
+    obs_scale: float | None = None
+    """Multiply observations by this instead of normalising them (Atari RAM: 1/255).
+    VecNormalize's running statistics blow up RAM bytes that rarely change, and
+    PPO on Qbert's RAM then stays at random level (171 after 270k steps, against
+    494 after 61k with 1/255 scaling, in this project's trials)."""
     checkpoint_every: int = 100_000
     """Env steps between checkpoints (each is evaluated and kept as a candidate
     for pi_1 and the paper-strength expert)."""
@@ -70,7 +76,8 @@ class Recipe:
             "net_arch": list(self.net_arch),
             "activation": self.activation,
             "log_std_init": self.log_std_init,
-            "normalize_observation": True,
+            "normalize_observation": self.obs_scale is None,
+            "observation_scale": self.obs_scale,
             "normalize_reward": self.normalize_reward,
             "learning_rate_schedule": "linear to 0",
             "checkpoint_every": self.checkpoint_every,
@@ -97,10 +104,10 @@ _ATARI_RAM_PPO: dict[str, Any] = {
     "n_steps": 128,
     "batch_size": 256,
     "n_epochs": 4,
-    "learning_rate": 2.5e-4,
+    "learning_rate": 1e-3,
     "gamma": 0.99,
     "gae_lambda": 0.95,
-    "clip_range": 0.1,
+    "clip_range": 0.2,
     "ent_coef": 0.01,
     "vf_coef": 0.5,
     "max_grad_norm": 0.5,
@@ -119,8 +126,9 @@ RECIPES: dict[str, Recipe] = {
         *(
             Recipe(
                 game,
-                total_steps=1_000_000,
+                total_steps=600_000,
                 acts_on="learner",
+                obs_scale=1 / 255,
                 ppo=_ATARI_RAM_PPO,
                 activation="relu",
                 net_arch=(256, 256),

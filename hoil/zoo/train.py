@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -90,11 +91,38 @@ def _make_vec_env(run: TrainRun, recipe: Recipe, seed: int) -> Any:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     split = load_split(run.split)
-    venv = DummyVecEnv(
-        [lambda: Monitor(make_acting_env(split, recipe.acts_on)) for _ in range(recipe.n_envs)]
-    )
+
+    def make() -> Any:
+        env = make_acting_env(split, recipe.acts_on)
+        if recipe.obs_scale is not None:
+            env = _scaled(env, recipe.obs_scale)
+        return Monitor(env)
+
+    venv = DummyVecEnv([make for _ in range(recipe.n_envs)])
     venv.seed(seed)
     return venv
+
+
+def _scaled(env: Any, scale: float) -> Any:
+    """Observations times ``scale``, as float32 (the recipe's ``obs_scale``)."""
+    import gymnasium as gym
+
+    space = env.observation_space
+    box = gym.spaces.Box(
+        (space.low * scale).astype(np.float32), (space.high * scale).astype(np.float32)
+    )
+    return gym.wrappers.TransformObservation(
+        env, lambda obs: np.asarray(obs, dtype=np.float32) * np.float32(scale), box
+    )
+
+
+class _FixedScale:
+    """Stands in for VecNormalize's statistics when a recipe scales instead: the
+    policy file's normaliser ``(obs - 0) / sqrt(var + eps)`` then equals ``obs * scale``."""
+
+    def __init__(self, shape: tuple[int, ...], scale: float, epsilon: float) -> None:
+        self.mean = np.zeros(shape)
+        self.var = np.full(shape, (1.0 / scale) ** 2 - epsilon)
 
 
 def _identity(config: dict[str, Any]) -> dict[str, Any]:
@@ -168,7 +196,9 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
         model = PPO.load(ckpt / "model.zip", env=venv, device="cpu")
         log(f"{out}: resuming at step {state['step']}")
     else:
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=recipe.normalize_reward)
+        venv = VecNormalize(
+            venv, norm_obs=recipe.obs_scale is None, norm_reward=recipe.normalize_reward
+        )
         ppo = dict(recipe.ppo)
         model = PPO(
             "MlpPolicy",
@@ -193,7 +223,12 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
     def checkpoint(step: int) -> None:
         nonlocal state
         header = _header(run, recipe, action_kind, step)
-        actor = ZooPolicy.from_sb3(model, venv.obs_rms, header)
+        if recipe.obs_scale is not None:
+            shape = venv.observation_space.shape
+            stats: Any = _FixedScale(shape, recipe.obs_scale, header.obs_epsilon)
+        else:
+            stats = venv.obs_rms
+        actor = ZooPolicy.from_sb3(model, stats, header)
         (out / "candidates").mkdir(exist_ok=True)
         actor.save(out / "candidates" / f"step_{step}.npz")
         returns = evaluate(
