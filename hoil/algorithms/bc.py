@@ -53,6 +53,24 @@ def behaviour_clone(
     return float(loss.detach())
 
 
+def clone_pi1(
+    context: LearnerContext, weights: torch.Tensor, steps: int, batch_size: int, lr: float
+) -> float:
+    """Weighted behaviour cloning of pi_1's learner-view (o_L, a) into ``context.policy``
+    (BC itself, and IWRE's warm start of pi_2); returns the last loss."""
+    obs = context.normalize_learner_obs(context.evolving.learner_observations)
+    return behaviour_clone(
+        context.policy,
+        torch.as_tensor(np.asarray(obs), dtype=torch.float32),
+        torch.as_tensor(context.evolving.actions),
+        weights,
+        steps,
+        batch_size,
+        lr,
+        context.generator,
+    )
+
+
 @dataclass(frozen=True)
 class BCConfig(IWConfig):
     steps: int = 10_000
@@ -79,19 +97,11 @@ class BC(IW):
         return self.config.weighted
 
     def fit_policy(self, policy: Any, context: LearnerContext) -> dict[str, float]:
-        """Clone pi_1 into ``policy``; the normaliser is set from pi_1's data first."""
-        obs = context.normalize_learner_obs(context.evolving.learner_observations)
-        loss = behaviour_clone(
-            policy,
-            torch.as_tensor(np.asarray(obs), dtype=torch.float32),
-            torch.as_tensor(context.evolving.actions),
-            self._pi1_weights,
-            self.config.steps,
-            self.config.batch_size,
+        """Clone pi_1 into the learner's policy (the run set the normaliser from pi_1's data)."""
+        self._metrics["bc/loss"] = clone_pi1(
+            context, self._pi1_weights, self.config.steps, self.config.batch_size,
             self.config.learning_rate,
-            context.generator,
-        )
-        self._metrics["bc/loss"] = loss
+        )  # fmt: skip
         return self.metrics()
 
     def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:

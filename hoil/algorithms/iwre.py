@@ -34,11 +34,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from hoil.algorithms.bc import behaviour_clone
+from hoil.algorithms.bc import clone_pi1
 from hoil.algorithms.core import LearnerContext
 from hoil.algorithms.discriminator import Samples
 from hoil.algorithms.iw import IW, IWConfig
 from hoil.algorithms.nets import ObsActDiscriminator
+from hoil.algorithms.queried import QueriedPositives
 from hoil.algorithms.queries import Candidates, get_strategy
 from hoil.algorithms.rejection import H, three_way_labels
 from hoil.algorithms.rejection import selective_loss as rejection_loss
@@ -93,7 +94,7 @@ class IWRE(IW):
 
     def pretrain(self, context: LearnerContext) -> None:
         size = self.config.buffer_size
-        self._queried: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=size)
+        self._queried = QueriedPositives(size)
         self._g2_buffer: deque[tuple[np.ndarray, np.ndarray, int, float]] = deque(maxlen=size)
         self._new_in_g2_buffer = 0
         self.strategy = get_strategy(self.config.strategy)
@@ -184,17 +185,10 @@ class IWRE(IW):
                                     steps=self.config.rejection_pretrain_steps, prefix="g2")
             )  # fmt: skip
         if self.config.warm_start:
-            obs = context.normalize_learner_obs(context.evolving.learner_observations)
-            self._metrics["warm_start/bc_loss"] = behaviour_clone(
-                context.policy,
-                torch.as_tensor(np.asarray(obs), dtype=torch.float32),
-                torch.as_tensor(context.evolving.actions),
-                self._pi1_weights,
-                self.config.bc_steps,
-                self.config.bc_batch_size,
-                self.config.learning_rate,
-                context.generator,
-            )
+            self._metrics["warm_start/bc_loss"] = clone_pi1(
+                context, self._pi1_weights, self.config.bc_steps,
+                self.config.bc_batch_size, self.config.learning_rate,
+            )  # fmt: skip
 
     def _pi1_labels(self) -> torch.Tensor:
         """Three-way labels of pi_1's samples from D_w1 and g1 on their expert views."""
@@ -240,9 +234,8 @@ class IWRE(IW):
         labels = three_way_labels(d1, g1).numpy()
         raw = self.context.unnormalize_learner_obs(batch.obs[picks].numpy())
         for obs, action, label, d in zip(raw, actions.numpy(), labels, d1.numpy(), strict=True):
-            if label == H:
-                self._queried.append((obs, action))
             self._g2_buffer.append((obs, action, int(label), float(d > 0.5)))
+        self._queried.add(raw[labels == H], actions.numpy()[labels == H])
         self._new_in_g2_buffer += len(picks)
         self._metrics["queries/labelled_H"] = float((labels == H).mean())
         if self.config.rejection and self._new_in_g2_buffer >= self.config.buffer_size:
@@ -264,19 +257,14 @@ class IWRE(IW):
         self._new_in_g2_buffer = 0
 
     def extra_positives(self) -> Samples | None:
-        if not self._queried:
-            return None
-        obs = np.stack([o for o, _ in self._queried])
-        actions = torch.as_tensor(np.stack([a for _, a in self._queried]))
-        normed = torch.as_tensor(self.context.normalize_learner_obs(obs), dtype=torch.float32)
-        return Samples(normed, actions, torch.ones(len(obs)))
+        return self._queried.samples(self.context.normalize_learner_obs)
 
     # ----------------------------------------------------------------- state
 
     def state_dict(self) -> dict[str, Any]:
         state = {
             **super().state_dict(),
-            "queried": list(self._queried),
+            "queried": self._queried.state(),
             "g2_buffer": list(self._g2_buffer),
             "new_in_g2_buffer": self._new_in_g2_buffer,
         }
@@ -287,8 +275,7 @@ class IWRE(IW):
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         super().load_state_dict(state)
-        self._queried.clear()
-        self._queried.extend(state["queried"])
+        self._queried.load(state["queried"])
         self._g2_buffer.clear()
         self._g2_buffer.extend(state["g2_buffer"])
         self._new_in_g2_buffer = state["new_in_g2_buffer"]

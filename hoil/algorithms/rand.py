@@ -9,14 +9,12 @@ size). They are the baselines that show what IWRE's query rule is worth.
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
-import torch
 
 from hoil.algorithms.core import LearnerContext
 from hoil.algorithms.discriminator import Samples
 from hoil.algorithms.iw import IW
+from hoil.algorithms.queried import QueriedPositives
 from hoil.algorithms.queries import Candidates, random_queries
 from hoil.algorithms.rollout import RolloutBatch
 
@@ -29,7 +27,7 @@ class IWRand(IW):
     name = "iw-rand"
 
     def setup(self, context: LearnerContext) -> None:
-        self._queried: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=QUERY_BUFFER)
+        self._queried = QueriedPositives(QUERY_BUFFER)
         super().setup(context)
 
     def before_update(self, batch: RolloutBatch) -> None:
@@ -43,26 +41,19 @@ class IWRand(IW):
         actions = batch.actions[picks]
         expert_like = (self.d1.prob(views, actions) > 0.5).numpy()
         raw = self.context.unnormalize_learner_obs(batch.obs[picks].numpy())
-        for obs, action in zip(raw[expert_like], actions.numpy()[expert_like], strict=True):
-            self._queried.append((obs, action))
+        self._queried.add(raw[expert_like], actions.numpy()[expert_like])
         self._metrics["queries/labelled_expert"] = float(expert_like.mean())
 
     def extra_positives(self) -> Samples | None:
-        if not self._queried:
-            return None
-        obs = np.stack([o for o, _ in self._queried])
-        actions = torch.as_tensor(np.stack([a for _, a in self._queried]))
-        normed = torch.as_tensor(self.context.normalize_learner_obs(obs), dtype=torch.float32)
-        return Samples(normed, actions, torch.ones(len(obs)))
+        return self._queried.samples(self.context.normalize_learner_obs)
 
     def state_dict(self) -> dict:
-        return {**super().state_dict(), "queried": list(self._queried),
+        return {**super().state_dict(), "queried": self._queried.state(),
                 "d1": self.d1.trainer.net.state_dict()}  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
-        self._queried.clear()
-        self._queried.extend(state["queried"])
+        self._queried.load(state["queried"])
         self.d1.trainer.net.load_state_dict(state["d1"])
 
 
