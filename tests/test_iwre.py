@@ -62,3 +62,16 @@ def test_iwre_queries_by_the_rejection_rule_within_budget(tmp_path: Path) -> Non
     shares = [metrics[f"pi1/share_{x}"] for x in "HON"]
     assert np.isclose(sum(shares), 1.0)
     assert oracle["oracle/queries_used"] > 0  # some samples passed D_w2 > .5 and g2 > .5
+
+
+def test_rejection_guided_queries_without_rejection_models_are_refused_early(
+    tmp_path: Path,
+) -> None:
+    import pytest
+
+    from hoil.errors import HoilError
+
+    demos, evolving = _data(tmp_path)
+    method = IWRE(IWREConfig(rejection=False, warm_start=False))
+    with pytest.raises(HoilError, match="rejection-guided queries need the rejection models"):
+        build_learner("Hopper", method, demos, evolving, Budget(0.25), PPO, seed=0)

@@ -44,6 +44,7 @@ from hoil.algorithms.queries import Candidates, get_strategy
 from hoil.algorithms.rejection import H, three_way_labels
 from hoil.algorithms.rejection import selective_loss as rejection_loss
 from hoil.algorithms.rollout import RolloutBatch
+from hoil.errors import HoilError
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,12 @@ class IWRE(IW):
         self._g2_buffer: deque[tuple[np.ndarray, np.ndarray, int, float]] = deque(maxlen=size)
         self._new_in_g2_buffer = 0
         self.strategy = get_strategy(self.config.strategy)
+        can_query = self.config.strategy != "none" and context.oracle.budget.allowed(2**62) > 0
+        if can_query and self.config.strategy == "rejection-guided" and not self.config.rejection:
+            raise HoilError(
+                "iwre: rejection-guided queries need the rejection models; "
+                "set rejection=true or choose another strategy"
+            )
         self.d1 = None
         if not self._needs_d1(context):
             return
@@ -197,15 +204,22 @@ class IWRE(IW):
         return three_way_labels(d, g)
 
     def expert_view_labels(self, views: np.ndarray, actions: torch.Tensor) -> torch.Tensor:
-        """Three-way labels from D_w1 and g1 of raw expert views (diagnostics only)."""
+        """Three-way labels from D_w1 and g1 of raw expert views (diagnostics only;
+        without rejection models every sample is accepted)."""
         prepared = self.d1.prepare(views)
         d1 = torch.sigmoid(self.d1.logits(prepared, actions))
-        return three_way_labels(d1, self._accept(self.g1, prepared, actions))
+        g1 = (
+            self._accept(self.g1, prepared, actions)
+            if self.config.rejection
+            else torch.ones_like(d1)
+        )
+        return three_way_labels(d1, g1)
 
     def learner_view_labels(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Three-way labels from D_w2 and g2 of normalised learner observations."""
         d2 = self.d2.prob(obs, actions)
-        return three_way_labels(d2, self._accept(self.g2, obs, actions))
+        g2 = self._accept(self.g2, obs, actions) if self.config.rejection else torch.ones_like(d2)
+        return three_way_labels(d2, g2)
 
     # ---------------------------------------------------------------- training
 

@@ -303,7 +303,7 @@ class Run:
         if reference is not None:
             low, high = reference
             row["eval/normalised"] = (row["eval/return_mean"] - low) / (high - low)
-        if self.config.diagnostics and hasattr(self.method, "learner_view_labels"):
+        if self.config.diagnostics and getattr(self.method, "d1", None) is not None:
             from hoil.experiments.diagnostics import iwre_hon, rollout_both_views
 
             views = rollout_both_views(self.split, act, 2, EVAL_SEED, EVAL_MAX_STEPS)
