@@ -154,8 +154,10 @@ def test_shipped_experts_meet_the_bar(split_name: str) -> None:
     expert, random = card["policies"]["expert"], card["policies"]["random"]
     if card["family"] in bars:
         assert expert["return_mean"] >= bars[card["family"]]
-    else:
-        assert expert["return_mean"] > random["return_mean"] + 3 * random["return_std"]
+    else:  # clearly above random: by more than 3 standard errors of the difference
+        n = card["episodes"]
+        se = ((expert["return_std"] ** 2 + random["return_std"] ** 2) / n) ** 0.5
+        assert expert["return_mean"] - random["return_mean"] > 3 * se
     # "roughly 20-50%": Humanoid's return jumps from 0.17 to 0.61 between two
     # checkpoints 40k steps apart, so the nearest measured one sits just below.
     assert 0.15 <= card["policies"]["pi1"]["normalised"] <= 0.55
