@@ -38,6 +38,8 @@ EXPORT_SEED = 2_000_000
 PI1_RANGE = (0.2, 0.5)
 PI1_TARGET = 0.35
 PI1_TRIES = 4
+EXPERT_TRIES = 3
+"""Expert candidates (best checkpoint evaluations first) measured over the card's episodes."""
 """pi_1 candidates measured over the card's episodes at most, nearest first."""
 PAPER_EXPERT_RETURN = {
     "Hopper": 709.96,
@@ -114,17 +116,23 @@ def export(
             raise HoilError(f"{run_dir}: a run of {config['split']}, not {split.name}")
         for row in evaluations_of(run_dir):
             candidates.append({"run": Path(run_dir), "config": config, **row})
-    best = max(candidates, key=lambda c: c["mean"])
-    own_run = [c for c in candidates if c["run"] == best["run"]]
 
     def load(c: dict[str, Any]) -> ZooPolicy:
         return ZooPolicy.load(c["run"] / "candidates" / f"step_{c['step']}.npz")
 
-    expert_policy = load(best)
-    acts_on = expert_policy.acts_on
-    log(f"{split.name}: measuring random and expert (step {best['step']}) over {episodes} episodes")
+    # A checkpoint's few evaluation episodes are noisy (stochastic Atari policies
+    # above all): measure the best few over the card's episodes, keep the best.
+    ranked = sorted(candidates, key=lambda c: -c["mean"])[:EXPERT_TRIES]
+    acts_on = load(ranked[0]).acts_on
+    log(
+        f"{split.name}: measuring random and {len(ranked)} expert candidates, "
+        f"{episodes} episodes each"
+    )
     random = _measure(random_actor(split, acts_on), split, acts_on, episodes)
-    expert = _measure(expert_policy.act, split, acts_on, episodes)
+    measured_experts = [(c, _measure(load(c).act, split, acts_on, episodes)) for c in ranked]
+    best, expert = max(measured_experts, key=lambda t: t[1]["return_mean"])
+    own_run = [c for c in candidates if c["run"] == best["run"]]
+    expert_policy = load(best)
     r_random, r_expert = random["return_mean"], expert["return_mean"]
 
     chosen = choose_roles(best, own_run, r_random, r_expert, split.family)
@@ -160,6 +168,9 @@ def export(
             "normalised": round(_normalised(measured["return_mean"], r_random, r_expert), 4),
         }
     policies["random"] = {**random, "normalised": 0.0}
+    policies["expert"]["candidates_measured"] = [
+        {"step": int(c["step"]), "return_mean": m["return_mean"]} for c, m in measured_experts
+    ]
     policies["pi1"]["candidates_measured"] = [
         {"step": int(c["step"]), "return_mean": m["return_mean"]} for c, m in tried
     ]
