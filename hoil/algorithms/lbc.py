@@ -105,7 +105,7 @@ class LBC(Method):
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-        self._metrics["lbc/teacher_loss"] = float(loss)
+        self._metrics["lbc/teacher_loss"] = float(loss.detach())
 
     def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
         views = torch.as_tensor(self.context.oracle.reveal(batch.keys))
