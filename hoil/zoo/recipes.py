@@ -126,7 +126,7 @@ RECIPES: dict[str, Recipe] = {
         *(
             Recipe(
                 game,
-                total_steps=600_000,
+                total_steps=steps,
                 acts_on="learner",
                 obs_scale=1 / 255,
                 ppo=_ATARI_RAM_PPO,
@@ -135,7 +135,12 @@ RECIPES: dict[str, Recipe] = {
                 eval_episodes=3,
                 deterministic=False,
             )
-            for game in ("Qbert", "ChopperCommand", "Kangaroo")
+            # Kangaroo's return stays at random level until about 800k steps.
+            for game, steps in (
+                ("Qbert", 600_000),
+                ("ChopperCommand", 600_000),
+                ("Kangaroo", 1_500_000),
+            )
         ),
     )
 }
