@@ -146,21 +146,7 @@ def test_shipped_cards_re_measure(split_name: str) -> None:
         np.testing.assert_allclose(measured, recorded, rtol=1e-5, atol=1e-6, err_msg=role)
 
 
-BELOW_THE_BAR = {
-    "Kangaroo-v5": "PPO on RAM, 600k steps: expert 68 against random 60 (issue 3 stays open)"
-}
-"""Known gaps, strict: the test fails loudly once one of them is closed."""
-
-
-@pytest.mark.parametrize(
-    "split_name",
-    [
-        pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=BELOW_THE_BAR[name]))
-        if name in BELOW_THE_BAR
-        else name
-        for name in SHIPPED
-    ],
-)
+@pytest.mark.parametrize("split_name", SHIPPED)
 def test_shipped_experts_meet_the_bar(split_name: str) -> None:
     """The issue's bars (MuJoCo) and 'clearly above random' (Atari), from the cards."""
     bars = {"Hopper": 2500, "Walker2d": 2500, "Swimmer": 100, "Reacher": -6, "Humanoid": 539}
