@@ -86,10 +86,12 @@ class IWRE(IW):
     def uses_alpha(self) -> bool:  # type: ignore[override]
         return self.config.importance_weights
 
+    def _can_query(self, context: LearnerContext) -> bool:
+        """Whether this run will ever ask the oracle (a strategy and a budget above 0)."""
+        return self.config.strategy != "none" and context.oracle.budget.allowed(2**62) > 0
+
     def _needs_d1(self, context: LearnerContext) -> bool:
-        budget = context.oracle.budget
-        can_query = self.config.strategy != "none" and budget.allowed(2**62) > 0
-        return self.config.importance_weights or self.config.rejection or can_query
+        return self.config.importance_weights or self.config.rejection or self._can_query(context)
 
     # ------------------------------------------------------------ pretraining
 
@@ -99,8 +101,8 @@ class IWRE(IW):
         self._g2_buffer: deque[tuple[np.ndarray, np.ndarray, int, float]] = deque(maxlen=size)
         self._new_in_g2_buffer = 0
         self.strategy = get_strategy(self.config.strategy)
-        can_query = self.config.strategy != "none" and context.oracle.budget.allowed(2**62) > 0
-        if can_query and self.config.strategy == "rejection-guided" and not self.config.rejection:
+        rejection_guided = self.config.strategy == "rejection-guided"
+        if self._can_query(context) and rejection_guided and not self.config.rejection:
             raise HoilError(
                 "iwre: rejection-guided queries need the rejection models; "
                 "set rejection=true or choose another strategy"

@@ -334,8 +334,7 @@ class Run:
             "time/wall_s": round(time.monotonic() - started, 1),
         }
         self._write_metrics([row])
-        self.model.save(self.out / "policy.zip", exclude=_NOT_SAVED)
-        venv.save(str(self.out / "vecnormalize.pkl"))
+        self._save_policy()
         self.log(f"{self.config.method} {self.split.name}: return {row['eval/return_mean']:.1f}")
         return [row]
 
@@ -385,6 +384,10 @@ class Run:
             )
         if self.progress is not None:
             self.progress.close()
+        self._save_policy()
+        return rows
+
+    def _save_policy(self) -> None:
+        """The final policy (a plain SB3 PPO zip) and its observation normaliser."""
         self.model.save(self.out / "policy.zip", exclude=_NOT_SAVED)
         self.model.get_env().save(str(self.out / "vecnormalize.pkl"))
-        return rows
