@@ -60,6 +60,34 @@ def test_hook_keys_name_the_observations_the_actions_were_taken_on() -> None:
         np.testing.assert_array_equal(learner_obs[:, 1] - 1000, expert_views[:, 1])
 
 
+def test_hook_sees_actions_clipped_as_the_env_received_them() -> None:
+    """PPO stores its unclipped Gaussian samples; the demonstrations hold clipped
+    actions, so the discriminators must see clipped ones too (else the range alone
+    tells learner from expert), while PPO's own buffer keeps the samples."""
+    from types import SimpleNamespace
+
+    from hoil.algorithms.rollout import RelabelingRolloutBuffer
+
+    seen: list[torch.Tensor] = []
+
+    def hook(batch: RolloutBatch) -> torch.Tensor:
+        seen.append(batch.actions)
+        return torch.zeros(len(batch.actions))
+
+    box = spaces.Box(-1.0, 1.0, (2,), np.float32)
+    buffer = RelabelingRolloutBuffer(
+        2, spaces.Box(-5, 5, (3,)), box, n_envs=1, hook=hook,
+        keys_source=SimpleNamespace(acted_keys=np.zeros(1, np.int64)),
+    )  # fmt: skip
+    sampled = np.array([[[3.0, -0.5]], [[-2.0, 0.25]]], np.float32)
+    for action in sampled:
+        buffer.add(np.zeros((1, 3)), action, np.zeros(1), np.zeros(1, bool),
+                   torch.zeros(1), torch.zeros(1))  # fmt: skip
+    buffer.compute_returns_and_advantage(torch.zeros(1), np.zeros(1, bool))
+    np.testing.assert_array_equal(seen[0].numpy(), [[1.0, -0.5], [-1.0, 0.25]])
+    np.testing.assert_array_equal(buffer.actions, sampled)
+
+
 def test_hook_cannot_exceed_the_budget() -> None:
     demos, evolving = _counter_data()
     ppo = PPOConfig(n_envs=2, n_steps=16, batch_size=16, n_epochs=1)

@@ -25,6 +25,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import torch
+from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
@@ -35,8 +36,10 @@ class RolloutBatch(NamedTuple):
 
     Attributes:
         obs: ``(n, *O_L shape)`` float32, normalised as the policy saw them.
-        actions: ``(n, *A)`` as PPO sampled them (unclipped for Box spaces;
-            ``(n,)`` float for Discrete ones).
+        actions: ``(n, *A)`` as the env received them: clipped into the action
+            space for Box spaces (PPO's Gaussian samples are not, and the expert's
+            recorded actions are, so unclipped ones would tell the discriminator
+            who is who by their range alone); ``(n,)`` float for Discrete ones.
         keys: ``(n,)`` int64 oracle keys of the observations (the only way to
             ask for their expert view).
         step_major_index: ``(n_steps, n_envs)`` positions in the flat arrays, for
@@ -99,10 +102,13 @@ class RelabelingRolloutBuffer(RolloutBuffer):
 
     def compute_returns_and_advantage(self, last_values: torch.Tensor, dones: np.ndarray) -> None:
         n = self.buffer_size * self.n_envs
+        # (n, *action shape): (n,) for Discrete, like the datasets' actions
+        actions = self.actions.reshape(n, *self.action_space.shape)
+        if isinstance(self.action_space, spaces.Box):
+            actions = np.clip(actions, self.action_space.low, self.action_space.high)
         batch = RolloutBatch(
             obs=torch.as_tensor(self.observations.reshape(n, *self.obs_shape)),
-            # (n, *action shape): (n,) for Discrete, like the datasets' actions
-            actions=torch.as_tensor(self.actions.reshape(n, *self.action_space.shape)),
+            actions=torch.as_tensor(actions),
             keys=self.keys.reshape(n),
             step_major_index=np.arange(n).reshape(self.buffer_size, self.n_envs),
         )
