@@ -267,9 +267,15 @@ def _cmd_train(args: argparse.Namespace) -> None:
     show = sys.stderr.isatty() if args.progress is None else args.progress
     rows = Run(config, out, progress=show).train(resume=args.resume)
     last = rows[-1]
+    normalised = last.get("eval/normalised")
+    score = "" if normalised is None else f" ({normalised:.2f} of the expert, normalised)"
     print(
-        f"{out}: {last['step']:,} steps, return {last['eval/return_mean']:.1f}, "
-        f"queries used {last['oracle/queries_used']:,} of {last['oracle/queries_allowed']:,}"
+        f"{config.method} on {config.to_dict()['env']}: {last['step']:,} steps, "
+        f"return {last['eval/return_mean']:.1f}{score}, "
+        f"queries used {last['oracle/queries_used']:,} of {last['oracle/queries_allowed']:,}\n"
+        f"run folder: {out}\n"
+        f"  metrics.csv, learning_curve.png{', hon.png' if (out / 'hon.png').exists() else ''}, "
+        "policy.zip (PPO.load) + vecnormalize.pkl"
     )
 
 
@@ -390,7 +396,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser("train", help="one run of a method: a run folder, resumable")
     train.add_argument("--env", default="Hopper", help="split name (default: Hopper)")
-    train.add_argument("--method", default="gail", choices=sorted(METHODS))
+    train.add_argument(
+        "--method", default="iwre", choices=sorted(METHODS), help="(default: iwre)"
+    )
     train.add_argument(
         "--option",
         action="append",

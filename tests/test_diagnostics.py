@@ -45,6 +45,8 @@ def test_diagnostics_are_logged_and_charge_nothing(
             ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
         )  # fmt: skip
         rows[diagnostics] = Run(config, tmp_path / str(diagnostics), log=lambda _: None).train()
+    assert (tmp_path / "True" / "hon.png").exists()
+    assert not (tmp_path / "False" / "hon.png").exists()
     with_hon = rows[True][-1]
     assert {"hon/accuracy_H", "hon/percentage_O"} <= set(with_hon)
     assert sum(with_hon[f"hon/percentage_{k}"] for k in "HON") == pytest.approx(1.0)

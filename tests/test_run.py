@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -61,8 +62,11 @@ def test_ppo_l_run_writes_a_complete_folder(tmp_path: Path, policy: str) -> None
     out = tmp_path / "run"
     args = [*TINY, "--method", "ppo-l", "--expert", policy, "--pi1", policy, "--out", str(out)]
     assert main([*args, "--steps", "1024"]) == 0
-    expected = {"config.json", "metrics.csv", "checkpoint", "policy.zip", "vecnormalize.pkl", "sb3"}
+    expected = {"config.json", "metrics.csv", "checkpoint", "policy.zip", "vecnormalize.pkl", "sb3",
+                "learning_curve.png"}  # fmt: skip
     assert {p.name for p in out.iterdir()} >= expected
+    assert not (out / "hon.png").exists()  # no diagnostics asked for
+    assert (out / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = _rows(out)
     assert [r["step"] for r in rows] == ["512", "1024"]
     assert rows[-1]["oracle/queries_used"] == "0"
@@ -91,3 +95,20 @@ def test_bad_train_input_is_one_line(
         code = exit_.code
     err = capsys.readouterr().err.strip()
     assert code != 0 and message in err and "\n" not in err
+
+
+def test_the_main_job_is_iwre_and_says_where_its_results_are(
+    policy: str, capsys: pytest.CaptureFixture, tmp_path: Path
+) -> None:
+    out = tmp_path / "main"
+    args = ["train", "--steps", "1024", "--segment-steps", "512", "--eval-episodes", "1",
+            "--demos", "2", "--evolving", "2", "--n-envs", "2", "--expert", policy,
+            "--pi1", policy, "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "iwre on Hopper-v5: 1,024 steps" in printed
+    assert f"run folder: {out}" in printed and "learning_curve.png" in printed
+    config = json.loads((out / "config.json").read_text())["config"]
+    assert (config["method"], config["budget_ratio"]) == ("iwre", 0.25)
+    used = int(_rows(out)[-1]["oracle/queries_used"])
+    assert f"queries used {used:,} of 256" in printed

@@ -58,7 +58,7 @@ class RunConfig:
 
     env: str = "Hopper"
     """Split name (``Hopper``, ``Hopper-v5``, a split file)."""
-    method: str = "gail"
+    method: str = "iwre"
     method_options: dict[str, Any] = field(default_factory=dict)
     """Overrides of the method's config (nested dicts), e.g. ``{"update_every": 1}``."""
     budget_ratio: float = 0.25
@@ -317,6 +317,21 @@ class Run:
         writer.writeheader()
         writer.writerows(rows)
         atomic_write_text(self.out / "metrics.csv", text.getvalue())
+        self._plot(rows)
+
+    def _plot(self, rows: list[dict[str, Any]]) -> None:
+        """``learning_curve.png`` (and ``hon.png`` with diagnostics), redrawn with the
+        metrics so that an interrupted run has figures up to its last evaluation."""
+        from hoil.experiments.plots import has_hon, plot_hon, plot_learning_curve
+
+        c = self.config
+        title = f"{c.method} on {self.split.name}, budget {c.budget_ratio:g}, seed {c.seed}"
+        reference = _reference_returns(self.split.name)
+        references = None if reference is None else {"expert": reference[1],
+                                                     "random": reference[0]}  # fmt: skip
+        plot_learning_curve(rows, self.out / "learning_curve.png", title, references)
+        if has_hon(rows):
+            plot_hon(rows, self.out / "hon.png", title)
 
     def _train_offline(self) -> list[dict[str, Any]]:
         """BC: fit the policy on the data (normaliser from pi_1's O_L), evaluate once."""
