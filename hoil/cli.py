@@ -396,9 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser("train", help="one run of a method: a run folder, resumable")
     train.add_argument("--env", default="Hopper", help="split name (default: Hopper)")
-    train.add_argument(
-        "--method", default="iwre", choices=sorted(METHODS), help="(default: iwre)"
-    )
+    train.add_argument("--method", default="iwre", choices=sorted(METHODS), help="(default: iwre)")
     train.add_argument(
         "--option",
         action="append",

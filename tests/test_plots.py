@@ -15,7 +15,7 @@ def _rows() -> list[dict[str, float]]:
     for i, step in enumerate((100, 200, 300)):
         row = {"step": step, "eval/return_mean": 10.0 * i, "eval/return_std": 1.0,
                "oracle/queries_used": 5.0 * i}  # fmt: skip
-        for k, share in zip("HON", (0.2, 0.5, 0.3)):
+        for k, share in zip("HON", (0.2, 0.5, 0.3), strict=True):
             row[f"hon/accuracy_{k}"] = math.nan if i == 0 and k == "H" else 0.5
             row[f"hon/percentage_{k}"] = share
         rows.append(row)

@@ -64,10 +64,10 @@ def plot_learning_curve(
     mean = [r["eval/return_mean"] for r in rows]
     std = [r.get("eval/return_std", 0.0) for r in rows]
     ax.plot(steps, mean, marker="o", ms=3, label="return")
-    ax.fill_between(
-        steps, [m - s for m, s in zip(mean, std)], [m + s for m, s in zip(mean, std)], alpha=0.2
-    )
-    for (name, value), style in zip((references or {}).items(), ("--", ":", "-.")):
+    low = [m - s for m, s in zip(mean, std, strict=True)]
+    high = [m + s for m, s in zip(mean, std, strict=True)]
+    ax.fill_between(steps, low, high, alpha=0.2)
+    for (name, value), style in zip((references or {}).items(), ("--", ":", "-."), strict=False):
         ax.axhline(value, color="grey", ls=style, lw=1, label=name)
     ax.set_xlabel("learner env steps")
     ax.set_ylabel("true return (evaluation)")
