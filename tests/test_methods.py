@@ -11,13 +11,19 @@ from hoil.algorithms.registry import METHODS
 from hoil.experiments.run import Run, RunConfig
 from hoil.testing import random_zoo_policy
 
+W = {"weighting": {"pretrain_steps": 20, "image_pretrain_steps": 5}}
 QUICK = {
     "gail": {},
-    "iw": {"weighting": {"pretrain_steps": 20}},
-    "gail-rand": {"weighting": {"pretrain_steps": 20}},
-    "iw-rand": {"weighting": {"pretrain_steps": 20}},
-    "iwre": {"weighting": {"pretrain_steps": 20}, "rejection_pretrain_steps": 20, "bc_steps": 20},
-    "bc": {"weighting": {"pretrain_steps": 20}, "steps": 50},
+    "iw": W,
+    "gail-rand": W,
+    "iw-rand": W,
+    "iwre": {
+        **W,
+        "rejection_pretrain_steps": 20,
+        "rejection_image_pretrain_steps": 5,
+        "bc_steps": 20,
+    },
+    "bc": {**W, "steps": 50},
     "lbc": {"teacher_steps": 20, "student_steps": 5},
     "ppo-l": {},
 }

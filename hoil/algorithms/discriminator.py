@@ -15,7 +15,7 @@ from typing import NamedTuple
 import torch
 from torch import nn
 
-from hoil.algorithms.nets import ObsActDiscriminator
+from hoil.algorithms.nets import ObsActDiscriminator, batched_logits
 
 
 class Samples(NamedTuple):
@@ -56,15 +56,9 @@ class DiscriminatorTrainer:
         self.optimizer = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
         self.generator = generator
 
-    @torch.no_grad()
-    def prob(self, obs: torch.Tensor, actions: torch.Tensor, chunk: int = 65_536) -> torch.Tensor:
+    def prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """``D(o, a)``, shape ``(n,)``, in a few large batches."""
-        self.net.eval()
-        out = [
-            torch.sigmoid(self.net(obs[i : i + chunk], actions[i : i + chunk]))
-            for i in range(0, len(obs), chunk)
-        ]
-        return torch.cat(out) if out else torch.zeros(0)
+        return torch.sigmoid(batched_logits(self.net, obs, actions))
 
     def _negative_batches(self, n: int, steps: int | None) -> list[torch.Tensor]:
         """``epochs`` shuffled passes over ``n`` negatives, or ``steps`` minibatches."""

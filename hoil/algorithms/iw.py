@@ -44,7 +44,9 @@ class IW(GAIL):
             self.config.weighting.discriminator,
             context.generator,
         )
-        stats = self.d1.pretrain(self.config.weighting.pretrain_steps)
+        weighting = self.config.weighting
+        steps = weighting.image_pretrain_steps if self.d1.image else weighting.pretrain_steps
+        stats = self.d1.pretrain(steps)
         self._metrics.update({f"d1/{k}": v for k, v in stats.items()})
 
     def positive_weights(self, context: LearnerContext) -> torch.Tensor:

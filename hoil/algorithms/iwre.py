@@ -38,7 +38,7 @@ from hoil.algorithms.bc import clone_pi1
 from hoil.algorithms.core import LearnerContext
 from hoil.algorithms.discriminator import Samples
 from hoil.algorithms.iw import IW, IWConfig
-from hoil.algorithms.nets import ObsActDiscriminator
+from hoil.algorithms.nets import ObsActDiscriminator, batched_logits
 from hoil.algorithms.queried import QueriedPositives
 from hoil.algorithms.queries import Candidates, get_strategy
 from hoil.algorithms.rejection import H, three_way_labels
@@ -63,6 +63,8 @@ class IWREConfig(IWConfig):
     """lambda of Eq. 19."""
     rejection_pretrain_steps: int = 2_000
     """Minibatches of g1's pretraining and of g2's warm start."""
+    rejection_image_pretrain_steps: int = 500
+    """g1's pretraining on pixel expert views (Atari; see ``image_pretrain_steps``)."""
     buffer_size: int = 5_000
     """Queried samples kept (D_w2's queried positives and g2's buffer)."""
     rejection_epochs: int = 4
@@ -121,9 +123,11 @@ class IWRE(IW):
             )  # fmt: skip
             targets = torch.cat([torch.ones(len(self.d1.demonstrations)),
                                  torch.zeros(len(self.d1.pi1))])  # fmt: skip
+            g1_steps = (self.config.rejection_image_pretrain_steps if self.d1.image
+                        else self.config.rejection_pretrain_steps)  # fmt: skip
             self._metrics.update(
                 self._fit_rejection(self.g1, self.d1.trainer.net, pooled, targets, None,
-                                    steps=self.config.rejection_pretrain_steps, prefix="g1")
+                                    steps=g1_steps, prefix="g1")
             )  # fmt: skip
 
     def _rejection_net(self, shape: tuple[int, ...], context: LearnerContext) -> Any:
@@ -143,12 +147,7 @@ class IWRE(IW):
     ) -> dict[str, float]:
         """``steps`` minibatches of Eq. 17 for the rejection model ``g`` (D fixed)."""
         net, optimizer = g
-        with torch.no_grad():
-            d_net.eval()
-            d_logits = torch.cat(
-                [d_net(samples.obs[i : i + 65_536], samples.actions[i : i + 65_536])
-                 for i in range(0, len(samples), 65_536)]
-            )  # fmt: skip
+        d_logits = batched_logits(d_net, samples.obs, samples.actions)
         net.train()
         size = self.config.discriminator.batch_size
         loss = None
@@ -174,11 +173,8 @@ class IWRE(IW):
             f"{prefix}/coverage": float(loss.coverage.detach()),
         }
 
-    @torch.no_grad()
     def _accept(self, g: Any, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        net, _ = g
-        net.eval()
-        return torch.sigmoid(net(obs, actions))
+        return torch.sigmoid(batched_logits(g[0], obs, actions))
 
     def setup(self, context: LearnerContext) -> None:
         super().setup(context)  # pretrain, then D_w2 and pi_1's positives

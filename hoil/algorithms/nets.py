@@ -40,17 +40,20 @@ def is_image(shape: Sequence[int]) -> bool:
 class FrameEncoder(nn.Module):
     """A small CNN for ``(C, 84, 84)`` uint8 frames -> ``(B, features)``, sized for CPUs.
 
-    Two strided convolutions (16 and 32 channels, as in the DQN paper's first
-    Atari network) and one linear layer; frames are scaled to [0, 1].
+    Two strided convolutions (8 and 16 channels: half the DQN paper's first Atari
+    network, as in CPU-sized GAIL ports to Atari) and one linear layer; frames are
+    scaled to [0, 1]. The cost of a training step is dominated by the first
+    convolution's weight gradient and the uint8 -> float conversion
+    (``benchmarks/atari_pretrain.py`` measures it).
     """
 
     def __init__(self, shape: Sequence[int], features: int = 128) -> None:
         super().__init__()
         channels = shape[0]
         self.conv = nn.Sequential(
-            nn.Conv2d(channels, 16, 8, stride=4),
+            nn.Conv2d(channels, 8, 8, stride=4),
             nn.ReLU(),
-            nn.Conv2d(16, 32, 4, stride=2),
+            nn.Conv2d(8, 16, 4, stride=2),
             nn.ReLU(),
             nn.Flatten(),
         )
@@ -60,7 +63,10 @@ class FrameEncoder(nn.Module):
         self.features = features
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
-        return self.head(self.conv(frames.float() / 255.0))
+        scaled = frames.to(torch.float32)
+        # in place only on the fresh copy that .to() made of uint8 frames
+        scaled = scaled.mul_(1.0 / 255.0) if scaled is not frames else scaled / 255.0
+        return self.head(self.conv(scaled))
 
 
 class ObsActDiscriminator(nn.Module):
@@ -101,3 +107,20 @@ class ObsActDiscriminator(nn.Module):
         """Logits, shape ``(B,)``."""
         x = torch.cat([self.encoder(obs).float(), self.encode_actions(actions)], dim=1)
         return self.net(x).squeeze(-1)
+
+
+INFERENCE_ELEMENTS = 2**23
+"""Input elements per chunk of :func:`batched_logits` (32 MB of float32): a few
+hundred Atari frame stacks, or the largest chunk for flat views."""
+
+
+@torch.no_grad()
+def batched_logits(net: nn.Module, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """``net(obs, actions)`` in eval mode and without gradients, in chunks sized by
+    the observation (so that 10,000 frame stacks never become one 1 GB float
+    tensor); shape ``(n,)``."""
+    net.eval()
+    per_sample = max(1, int(torch.tensor(obs.shape[1:]).prod()))
+    chunk = max(1, min(65_536, INFERENCE_ELEMENTS // per_sample))
+    out = [net(obs[i : i + chunk], actions[i : i + chunk]) for i in range(0, len(obs), chunk)]
+    return torch.cat(out) if out else torch.zeros(0)

@@ -25,7 +25,7 @@ import torch
 from gymnasium import spaces
 
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
-from hoil.algorithms.nets import ObsActDiscriminator, is_image
+from hoil.algorithms.nets import ObsActDiscriminator, batched_logits, is_image
 from hoil.data.containers import Demonstrations, EvolvingData
 
 
@@ -35,6 +35,10 @@ class WeightingConfig:
     pretrain_steps: int = 2_000
     """Minibatches of D_w1's pretraining (a fixed count: its cost does not grow
     with the data; 2,000 x 256 is ~25 passes over 20 MuJoCo trajectories)."""
+    image_pretrain_steps: int = 500
+    """The same for pixel expert views (Atari): a CNN step costs ~100 MLP steps on a
+    CPU, and 500 x 256 is still ~8 passes over 20 Qbert trajectories
+    (``benchmarks/atari_pretrain.py`` measures the time)."""
     clip: float = 10.0
 
 
@@ -78,15 +82,8 @@ class ExpertViewDiscriminator:
         """Eq. 5: expert demonstrations (1) against pi_1 under O_E (0)."""
         return self.trainer.fit(self.demonstrations, self.pi1, steps=steps)
 
-    @torch.no_grad()
     def logits(self, views: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        self.trainer.net.eval()
-        return torch.cat(
-            [
-                self.trainer.net(views[i : i + 65_536], actions[i : i + 65_536])
-                for i in range(0, len(views), 65_536)
-            ]
-        )
+        return batched_logits(self.trainer.net, views, actions)
 
     def prob(self, views: np.ndarray, actions: np.ndarray | torch.Tensor) -> torch.Tensor:
         """``D_w1`` of raw views ``(n, *O_E)`` and actions."""
