@@ -27,6 +27,7 @@ budget of 0, IWRE is GAIL, to the last digit (a test checks it).
 
 from __future__ import annotations
 
+import time
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
@@ -177,6 +178,7 @@ class IWRE(IW):
         return torch.sigmoid(batched_logits(g[0], obs, actions))
 
     def setup(self, context: LearnerContext) -> None:
+        started = time.monotonic()
         super().setup(context)  # pretrain, then D_w2 and pi_1's positives
         if self.config.rejection:
             self.g2 = self._rejection_net((context.learner_obs_dim,), context)
@@ -194,6 +196,7 @@ class IWRE(IW):
                 context, self._pi1_weights, self.config.bc_steps,
                 self.config.bc_batch_size, self.config.learning_rate,
             )  # fmt: skip
+        self._metrics["time/pretrain_s"] = round(time.monotonic() - started, 1)
 
     def _pi1_labels(self) -> torch.Tensor:
         """Three-way labels of pi_1's samples from D_w1 and g1 on their expert views."""
