@@ -29,7 +29,7 @@ def read_metrics(path: Path) -> list[dict[str, float]]:
         ]
 
 
-def _figure(ncols: int = 1) -> tuple[Any, Any]:
+def new_figure(ncols: int = 1) -> tuple[Any, Any]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -39,7 +39,7 @@ def _figure(ncols: int = 1) -> tuple[Any, Any]:
     return fig, axes[0]
 
 
-def _save(fig: Any, path: Path) -> Path:
+def save_figure(fig: Any, path: Path) -> Path:
     from matplotlib import pyplot as plt
 
     fig.tight_layout()
@@ -59,7 +59,7 @@ def plot_learning_curve(
     """Evaluation return (mean +- std over the evaluation episodes) against env steps,
     with horizontal lines at ``references`` (``{"expert": 3439.0, "random": 18.1}``),
     and the queries used on a second axis."""
-    fig, (ax,) = _figure()
+    fig, (ax,) = new_figure()
     steps = [r["step"] for r in rows]
     mean = [r["eval/return_mean"] for r in rows]
     std = [r.get("eval/return_std", 0.0) for r in rows]
@@ -78,7 +78,7 @@ def plot_learning_curve(
         twin.plot(steps, queries, color="tab:red", lw=1, alpha=0.6, label="queries used")
         twin.set_ylabel("queries used", color="tab:red")
     ax.legend(loc="upper left", fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def has_hon(rows: Sequence[dict[str, float]]) -> bool:
@@ -89,7 +89,7 @@ def has_hon(rows: Sequence[dict[str, float]]) -> bool:
 def plot_hon(rows: Sequence[dict[str, float]], path: Path, title: str) -> Path:
     """The supplement's section-5 curves: Accuracy_H/O/N (left) and Percentage_H/O/N
     (right) against env steps."""
-    fig, (left, right) = _figure(2)
+    fig, (left, right) = new_figure(2)
     steps = [r["step"] for r in rows]
     for region in HON_REGIONS:
         left.plot(steps, [r[f"hon/accuracy_{region}"] for r in rows], marker="o", ms=3,
@@ -102,4 +102,4 @@ def plot_hon(rows: Sequence[dict[str, float]], path: Path, title: str) -> Path:
         ax.set_ylim(-0.02, 1.02)
         ax.set_title(f"{title}: {what}_H/O/N")
         ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)

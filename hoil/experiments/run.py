@@ -44,7 +44,7 @@ from hoil.io import atomic_write, atomic_write_text
 from hoil.oracle import Budget
 from hoil.splits import load_split
 from hoil.versions import versions
-from hoil.zoo.acting import evaluate
+from hoil.zoo.acting import evaluate_episodes
 
 EVAL_SEED = 3_000_000
 """Evaluation episodes start from seeds EVAL_SEED + i (the zoo used 1e6 and 2e6)."""
@@ -295,10 +295,14 @@ class Run:
             actions, _ = policy.predict(venv.normalize_obs(obs), deterministic=True)
             return actions
 
-        returns = evaluate(
+        returns, lengths = evaluate_episodes(
             act, self.split, "learner", self.config.eval_episodes, EVAL_SEED, EVAL_MAX_STEPS
         )
-        row = {"eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std())}
+        row = {
+            "eval/return_mean": float(returns.mean()),
+            "eval/return_std": float(returns.std()),
+            "eval/length_mean": float(lengths.mean()),
+        }
         reference = _reference_returns(self.split.name)
         if reference is not None:
             low, high = reference

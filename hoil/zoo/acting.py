@@ -49,24 +49,42 @@ def evaluate(
     episodes run beside it: the first k of 50 re-measure exactly. ``max_steps``
     truncates an episode (``None``: the env's own time limit).
     """
+    return evaluate_episodes(actor, split, acts_on, episodes, seed, max_steps)[0]
+
+
+def evaluate_episodes(
+    actor: Actor,
+    split: str | Split,
+    acts_on: str,
+    episodes: int,
+    seed: int,
+    max_steps: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`evaluate`'s returns and the episodes' lengths, each ``(episodes,)``.
+
+    Lengths tell apart returns that look alike: on Hopper a policy that stands
+    still for 1,000 steps earns ~1,000 from the alive bonus alone."""
     if episodes < 1:
         raise HoilError(f"episodes must be >= 1, got {episodes}")
     returns = np.zeros(episodes)
+    lengths = np.zeros(episodes, dtype=np.int64)
     for i in range(episodes):
         env = make_acting_env(split, acts_on)
         rng = np.random.default_rng(seed + i)
         try:
             env.action_space.seed(seed + i)
             obs, _ = env.reset(seed=seed + i)
-            steps, done = 0, False
+            done = False
             while not done:
                 obs, reward, terminated, truncated, _ = env.step(actor(obs[None], rng)[0])
                 returns[i] += float(reward)
-                steps += 1
-                done = terminated or truncated or (max_steps is not None and steps >= max_steps)
+                lengths[i] += 1
+                done = (
+                    terminated or truncated or (max_steps is not None and lengths[i] >= max_steps)
+                )
         finally:
             env.close()
-    return returns
+    return returns, lengths
 
 
 def random_actor(split: str | Split, acts_on: str) -> Actor:
