@@ -26,6 +26,8 @@ QUICK = {
     "bc": {**W, "steps": 50},
     "lbc": {"teacher_steps": 20, "student_steps": 5},
     "ppo-l": {},
+    "tpil": {"pretrain_steps": 20, "image_pretrain_steps": 3},
+    "gama": {"pretrain_steps": 20, "image_pretrain_steps": 3},
 }
 BUDGET = {"lbc": float("inf")}
 
@@ -63,8 +65,8 @@ def test_method_runs_within_budget(
     assert last["step"] == steps and last["oracle/steps"] == steps
     if method in ("gail-rand", "iw-rand"):
         assert last["oracle/queries_used"] > 0
-    elif method == "iwre":
-        pass  # queries only what D_w2 and g2 call latent demonstrations: maybe none here
+    elif method in ("iwre", "tpil", "gama"):
+        pass  # query only samples their rule picks (IWRE: latent demonstrations): maybe none
     elif method == "lbc":
         assert last["oracle/queries_used"] == steps  # every sample, as reported
     else:

@@ -17,7 +17,8 @@ def _candidates(revealed: list[int] | None = None) -> Candidates:
     g2 = np.array([0.9, 0.9, 0.9, 0.4, 0.8, 0.6])
     mask = np.zeros(6, dtype=bool)
     mask[revealed or []] = True
-    return Candidates(np.arange(100, 106), mask, d2, g2)
+    domain = np.array([0.9, 0.2, 0.7, 0.6, 0.5, 0.8])
+    return Candidates(np.arange(100, 106), mask, d2, g2, domain)
 
 
 def test_rejection_guided_takes_predicted_latent_demonstrations_best_first() -> None:
@@ -35,6 +36,15 @@ def test_lowest_margin_prefers_the_uncertain() -> None:
     rule = get_strategy("lowest-margin")
     # |d2 - .5| = .05, .1, .1 (a tie: the earlier sample first)
     assert rule(_candidates(), 3, G).tolist() == [4, 1, 2]
+
+
+def test_domain_confident_takes_recognised_samples_least_expert_like_first() -> None:
+    rule = get_strategy("domain-confident")
+    # eligible: domain > .5 -> 0 (d2 .9), 2 (.4), 3 (.8), 5 (.95); 4 sits at .5
+    assert rule(_candidates(), 10, G).tolist() == [2, 3, 0, 5]
+    assert rule(_candidates(revealed=[2]), 2, G).tolist() == [3, 0]
+    with pytest.raises(HoilError, match="domain classifier"):
+        rule(_candidates()._replace(domain=None), 1, G)
 
 
 def test_every_strategy_respects_the_budget_and_the_revealed() -> None:

@@ -124,3 +124,35 @@ def batched_logits(net: nn.Module, obs: torch.Tensor, actions: torch.Tensor) -> 
     chunk = max(1, min(65_536, INFERENCE_ELEMENTS // per_sample))
     out = [net(obs[i : i + chunk], actions[i : i + chunk]) for i in range(0, len(obs), chunk)]
     return torch.cat(out) if out else torch.zeros(0)
+
+
+def view_encoder(shape: Sequence[int], features: int, hidden: Sequence[int] = (100,)) -> nn.Module:
+    """``(B, *shape) -> (B, features)``: a :class:`FrameEncoder` for frames, an MLP
+    (tanh, ``hidden`` layers) for flat views. TPIL's per-view encoders into a
+    shared feature space, and GAMA's map from O_L into the expert view's space."""
+    shape = tuple(shape)
+    if is_image(shape):
+        return FrameEncoder(shape, features)
+    return nn.Sequential(nn.Flatten(), mlp([int(torch.tensor(shape).prod()), *hidden, features]))
+
+
+class _ReverseGradient(torch.autograd.Function):
+    @staticmethod
+    def forward(
+        ctx: torch.autograd.function.FunctionCtx, x: torch.Tensor, weight: float
+    ) -> torch.Tensor:  # type: ignore[override]
+        ctx.weight = weight  # type: ignore[attr-defined]
+        return x.view_as(x)
+
+    @staticmethod
+    def backward(
+        ctx: torch.autograd.function.FunctionCtx, grad: torch.Tensor
+    ) -> tuple[torch.Tensor, None]:  # type: ignore[override]
+        return -ctx.weight * grad, None  # type: ignore[attr-defined]
+
+
+def reverse_gradient(x: torch.Tensor, weight: float = 1.0) -> torch.Tensor:
+    """Identity forward; the gradient multiplied by ``-weight`` backward (Ganin and
+    Lempitsky's gradient-reversal layer: what lowers a domain classifier's loss
+    raises it for the encoder behind it)."""
+    return _ReverseGradient.apply(x, weight)

@@ -46,3 +46,32 @@ class QueriedPositives:
     def load(self, items: list[tuple[np.ndarray, np.ndarray]]) -> None:
         self._items.clear()
         self._items.extend(items)
+
+
+class QueriedPairs:
+    """A first-in first-out store of revealed ``(raw o_E, raw o_L, a)`` triples:
+    the pairs TPIL aligns its encoders on and GAMA fits its map to. The expert
+    views in it all came through the oracle."""
+
+    def __init__(self, capacity: int) -> None:
+        self._items: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque(maxlen=capacity)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def add(self, views: np.ndarray, raw_obs: np.ndarray, actions: np.ndarray) -> None:
+        for view, obs, action in zip(views, raw_obs, actions, strict=True):
+            self._items.append((view, obs, action))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(views (k, *O_E), raw o_L (k, *O_L), actions (k, *A))``, ``k >= 1``."""
+        if not self._items:
+            raise ValueError("no queried pairs yet")
+        return tuple(np.stack([item[i] for item in self._items]) for i in range(3))  # type: ignore[return-value]
+
+    def state(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        return list(self._items)
+
+    def load(self, items: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
+        self._items.clear()
+        self._items.extend(items)

@@ -11,9 +11,10 @@ lines registered under a name::
         return top(c, c.d2, budget)
 
 Shipped: ``none``, ``random`` (GAIL-Rand, IW-Rand), ``rejection-guided``
-(IWRE: ``D_w2 > 0.5`` and ``g2 > 0.5``, highest ``D_w2 * g2`` first) and
+(IWRE: ``D_w2 > 0.5`` and ``g2 > 0.5``, highest ``D_w2 * g2`` first),
 ``lowest-margin`` (``|D_w2 - 0.5|`` smallest first: the samples D_w2 is least sure
-of).
+of) and ``domain-confident`` (TPIL, GAMA: samples whose domain is still recognised,
+``domain > 0.5``, lowest ``D_w2`` first).
 """
 
 from __future__ import annotations
@@ -36,12 +37,16 @@ class Candidates(NamedTuple):
         d2: ``D_w2(o_L, a)``, the learner-view discriminator's expert probability.
         g2: ``g2(o_L, a)``, the learner-view rejection model's acceptance, or
             ``None`` for methods without one.
+        domain: how surely a domain classifier still tells that the sample comes
+            from the learner's view (TPIL's on the shared features, GAMA's on the
+            mapped view), or ``None``; above 0.5 it is "not confused".
     """
 
     keys: np.ndarray
     revealed: np.ndarray
     d2: np.ndarray
     g2: np.ndarray | None = None
+    domain: np.ndarray | None = None
 
 
 Strategy = Callable[[Candidates, float, torch.Generator], np.ndarray]
@@ -118,3 +123,14 @@ def rejection_guided(
 def lowest_margin(candidates: Candidates, budget: float, generator: torch.Generator) -> np.ndarray:
     """Uncertainty sampling: ``|D_w2 - 0.5|`` smallest first."""
     return top(candidates, -np.abs(candidates.d2 - 0.5), budget)
+
+
+@register("domain-confident")
+def domain_confident(
+    candidates: Candidates, budget: float, generator: torch.Generator
+) -> np.ndarray:
+    """TPIL's rule (GAMA reuses it): samples the domain classifier is not confused
+    about (``domain > 0.5``), the least expert-like (lowest ``D_w2``) first."""
+    if candidates.domain is None:
+        raise HoilError("domain-confident queries need a domain classifier's output")
+    return top(candidates, -candidates.d2, budget, candidates.domain > 0.5)

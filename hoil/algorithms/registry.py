@@ -10,11 +10,13 @@ from typing import Any
 from hoil.algorithms.bc import BC
 from hoil.algorithms.core import Method
 from hoil.algorithms.gail import GAIL, HomogeneousGAIL
+from hoil.algorithms.gama import GAMA
 from hoil.algorithms.iw import IW
 from hoil.algorithms.iwre import IWRE
 from hoil.algorithms.lbc import LBC
 from hoil.algorithms.ppo_l import PPOL
 from hoil.algorithms.rand import GAILRand, IWRand
+from hoil.algorithms.tpil import TPIL
 from hoil.errors import HoilError
 
 METHODS: dict[str, Callable[[], Method]] = {
@@ -26,6 +28,8 @@ METHODS: dict[str, Callable[[], Method]] = {
     BC.name: BC,
     LBC.name: LBC,
     PPOL.name: PPOL,
+    TPIL.name: TPIL,
+    GAMA.name: GAMA,
     HomogeneousGAIL.name: HomogeneousGAIL,
 }
 

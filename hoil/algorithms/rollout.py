@@ -107,7 +107,7 @@ class RelabelingRolloutBuffer(RolloutBuffer):
         if isinstance(self.action_space, spaces.Box):
             actions = np.clip(actions, self.action_space.low, self.action_space.high)
         batch = RolloutBatch(
-            obs=torch.as_tensor(self.observations.reshape(n, *self.obs_shape)),
+            obs=torch.as_tensor(self.observations.reshape(n, *self.obs_shape), dtype=torch.float32),
             actions=torch.as_tensor(actions),
             keys=self.keys.reshape(n),
             step_major_index=np.arange(n).reshape(self.buffer_size, self.n_envs),

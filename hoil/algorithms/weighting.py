@@ -42,6 +42,25 @@ class WeightingConfig:
     clip: float = 10.0
 
 
+class ExpertViewScaler:
+    """Raw expert views -> network input: flat views standardised with the pooled
+    statistics of the demonstrations and pi_1's expert views; frames kept uint8
+    (the CNN scales them). Revealed views go through the same map."""
+
+    def __init__(self, demonstrations: Demonstrations, evolving: EvolvingData) -> None:
+        self.image = is_image(demonstrations.observations.shape[1:])
+        if not self.image:
+            pooled = np.concatenate([demonstrations.observations, evolving.expert_observations])
+            self.mean = torch.as_tensor(pooled.mean(0), dtype=torch.float32)
+            self.std = torch.as_tensor(pooled.std(0) + 1e-8, dtype=torch.float32)
+
+    def __call__(self, views: np.ndarray) -> torch.Tensor:
+        """``(n, *O_E)`` raw -> ``(n, *O_E)`` tensor."""
+        if self.image:
+            return torch.as_tensor(views)
+        return (torch.as_tensor(views, dtype=torch.float32) - self.mean) / self.std
+
+
 class ExpertViewDiscriminator:
     """D_w1 with the O_E normalisation it was trained with."""
 
@@ -54,11 +73,8 @@ class ExpertViewDiscriminator:
         generator: torch.Generator,
     ) -> None:
         shape = demonstrations.observations.shape[1:]
-        self.image = is_image(shape)
-        if not self.image:  # flat views: standardise with the pooled statistics
-            pooled = np.concatenate([demonstrations.observations, evolving.expert_observations])
-            self.mean = torch.as_tensor(pooled.mean(0), dtype=torch.float32)
-            self.std = torch.as_tensor(pooled.std(0) + 1e-8, dtype=torch.float32)
+        self.scaler = ExpertViewScaler(demonstrations, evolving)
+        self.image = self.scaler.image
         net = ObsActDiscriminator(shape, action_space, config.hidden)
         self.trainer = DiscriminatorTrainer(net, config, generator)
         self.demonstrations = Samples(
@@ -73,10 +89,8 @@ class ExpertViewDiscriminator:
         )
 
     def prepare(self, views: np.ndarray) -> torch.Tensor:
-        """Raw O_E views -> the network's input (frames stay uint8; the CNN scales them)."""
-        if self.image:
-            return torch.as_tensor(views)
-        return (torch.as_tensor(views, dtype=torch.float32) - self.mean) / self.std
+        """Raw O_E views -> the network's input (see :class:`ExpertViewScaler`)."""
+        return self.scaler(views)
 
     def pretrain(self, steps: int) -> dict[str, float]:
         """Eq. 5: expert demonstrations (1) against pi_1 under O_E (0)."""

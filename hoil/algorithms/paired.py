@@ -1,0 +1,175 @@
+"""What TPIL and GAMA share: methods that bridge the two views with learned maps,
+fitted on paired samples (pi_1's evolving data, then the queried ones).
+
+Per rollout of the learner (:meth:`PairedViewMethod.on_rollout`):
+
+1. The method scores the rollout's samples: an expert logit (the reward's source)
+   and a domain score (how surely its domain classifier still tells that a
+   sample comes from the learner's view).
+2. The query strategy (default ``domain-confident``: domain > 0.5, least
+   expert-like first) picks samples within the budget released so far; the
+   oracle reveals their expert views and the pairs join a FIFO buffer.
+3. Every ``update_every``-th rollout the method updates its networks on that
+   rollout, the data and the pairs.
+4. The reward is ``-log(1 - D)`` scaled into [0, 1], from the updated networks.
+"""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from hoil.algorithms.core import LearnerContext, Method, learned_reward
+from hoil.algorithms.queried import QueriedPairs
+from hoil.algorithms.queries import Candidates, get_strategy
+from hoil.algorithms.rollout import RolloutBatch
+from hoil.algorithms.weighting import ExpertViewScaler
+
+
+@dataclass(frozen=True)
+class PairedViewConfig:
+    learning_rate: float = 1e-3
+    batch_size: int = 256
+    """Samples per side in a minibatch."""
+    epochs: int = 5
+    """Passes over a rollout's samples per update."""
+    pretrain_steps: int = 2_000
+    """Minibatches of pretraining on the evolving data."""
+    image_pretrain_steps: int = 500
+    """The same with pixel expert views (Atari), whose CNN steps cost far more."""
+    update_every: int = 3
+    """Rollouts per update (3 = the paper's learner : discriminator = 3 : 1)."""
+    buffer_size: int = 5_000
+    """Queried pairs kept."""
+    strategy: str = "domain-confident"
+
+
+class PairedViewMethod(Method):
+    """The shared loop of TPIL and GAMA; subclasses define the networks."""
+
+    config: Any
+
+    def __init__(self, config: Any) -> None:
+        self.config = config
+        self.rollouts = 0
+        self._metrics: dict[str, float] = {}
+
+    # ------------------------------------------------------------ subclasses
+
+    @abstractmethod
+    def build(self, context: LearnerContext) -> None:
+        """Create the networks and optimisers."""
+
+    @abstractmethod
+    def train_step(self, learner_obs: torch.Tensor, learner_actions: torch.Tensor) -> dict:
+        """One minibatch update against these learner samples (normalised O_L);
+        returns the losses."""
+
+    @abstractmethod
+    def scores(self, obs: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(expert logit (n,), domain probability (n,))`` of normalised learner samples."""
+
+    @abstractmethod
+    def nets_state(self) -> dict[str, Any]:
+        """Networks and optimisers, for checkpoints."""
+
+    @abstractmethod
+    def load_nets_state(self, state: dict[str, Any]) -> None: ...
+
+    # ----------------------------------------------------------------- setup
+
+    def setup(self, context: LearnerContext) -> None:
+        super().setup(context)
+        self.strategy = get_strategy(self.config.strategy)
+        self.pairs = QueriedPairs(self.config.buffer_size)
+        self.scaler = ExpertViewScaler(context.demonstrations, context.evolving)
+        demos, evolving = context.demonstrations, context.evolving
+        self.demo_views = self.scaler(demos.observations)
+        self.demo_actions = torch.as_tensor(demos.actions)
+        self.pi1_views = self.scaler(evolving.expert_observations)
+        self.pi1_raw = evolving.learner_observations
+        self.pi1_actions = torch.as_tensor(evolving.actions)
+        self.build(context)
+        steps = (
+            self.config.image_pretrain_steps if self.scaler.image else self.config.pretrain_steps
+        )
+        pi1_obs = self.pi1_learner_obs()
+        losses: dict[str, float] = {}
+        for _ in range(steps):  # pi_1's O_L samples stand in for the learner's
+            losses = self.train_step(pi1_obs, self.pi1_actions)
+        self._metrics.update({f"pretrain/{k}": v for k, v in losses.items()})
+
+    def pi1_learner_obs(self) -> torch.Tensor:
+        """pi_1's learner views, normalised with the policy's current statistics."""
+        return torch.as_tensor(
+            self.context.normalize_learner_obs(self.pi1_raw), dtype=torch.float32
+        )
+
+    def randint(self, n: int, size: int | None = None) -> torch.Tensor:
+        return torch.randint(n, (size or self.config.batch_size,), generator=self.context.generator)
+
+    def paired_batch(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """A minibatch of paired ``(prepared o_E, normalised o_L)``: from pi_1's
+        evolving data, and half from the queried pairs once there are some."""
+        size = self.config.batch_size
+        n_queried = size // 2 if len(self.pairs) else 0
+        idx = self.randint(len(self.pi1_raw), size - n_queried)
+        views, raw = self.pi1_views[idx], self.pi1_raw[idx.numpy()]
+        if n_queried:
+            q_views, q_raw, _ = self.pairs.arrays()
+            q = self.randint(len(q_raw), n_queried).numpy()
+            views = torch.cat([views, self.scaler(q_views[q]).to(views.dtype)])
+            raw = np.concatenate([raw, q_raw[q]])
+        obs = torch.as_tensor(self.context.normalize_learner_obs(raw), dtype=torch.float32)
+        return views, obs
+
+    # -------------------------------------------------------------- training
+
+    def query(self, batch: RolloutBatch) -> None:
+        oracle = self.context.oracle
+        if self.config.strategy == "none" or oracle.remaining < 1:
+            self._metrics["queries/asked_this_rollout"] = 0
+            return
+        expert_logit, domain = self.scores(batch.obs, batch.actions)
+        d = torch.sigmoid(expert_logit).numpy()
+        candidates = Candidates(batch.keys, oracle.is_revealed(batch.keys), d, None, domain.numpy())
+        picks = self.strategy(candidates, oracle.remaining, self.context.generator)
+        self._metrics["queries/asked_this_rollout"] = len(picks)
+        self._metrics["queries/candidates"] = float((domain > 0.5).float().mean())
+        if len(picks) == 0:
+            return
+        views = oracle.reveal(batch.keys[picks])
+        raw = self.context.unnormalize_learner_obs(batch.obs[picks].numpy())
+        self.pairs.add(views, raw, batch.actions[picks].numpy())
+
+    def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
+        self.query(batch)
+        if self.rollouts % self.config.update_every == 0:
+            n = len(batch.obs)
+            steps = self.config.epochs * -(-n // self.config.batch_size)
+            for _ in range(steps):
+                losses = self.train_step(batch.obs, batch.actions)
+            self._metrics.update(losses)
+        self.rollouts += 1
+        expert_logit, domain = self.scores(batch.obs, batch.actions)
+        d = torch.sigmoid(expert_logit)
+        self._metrics["disc/d_learner_mean"] = float(d.mean())
+        self._metrics["domain/learner_recognised"] = float((domain > 0.5).float().mean())
+        return learned_reward(d)
+
+    def metrics(self) -> dict[str, float]:
+        return dict(self._metrics)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"rollouts": self.rollouts, "metrics": dict(self._metrics),
+                "pairs": self.pairs.state(), "nets": self.nets_state()}  # fmt: skip
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.rollouts = state["rollouts"]
+        self._metrics = dict(state["metrics"])
+        self.pairs.load(state["pairs"])
+        self.load_nets_state(state["nets"])
