@@ -20,7 +20,6 @@ import argparse
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -82,28 +81,24 @@ def _method(env: str, method: str, steps: int, seed: int) -> tuple[float, float,
     return setup, *_timed_learn(model, steps)
 
 
-def _revision() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
-        )
-        dirty = subprocess.run(["git", "status", "--porcelain"], capture_output=True, text=True)
-        return out.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="Hopper")
     parser.add_argument("--steps", type=int, default=40_960)
     parser.add_argument("--repeats", type=int, default=2)
-    parser.add_argument("--methods", nargs="+", default=["gail", "iw", "gail-rand", "iw-rand"])
+    parser.add_argument(
+        "--methods",
+        nargs="+",
+        default=["gail", "iw", "gail-rand", "iw-rand", "iwre", "tpil", "gama"],
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    from hoil.versions import revision
+
+    started_at = revision()  # the code measured (the tree may change while this runs)
 
     names = ["ppo (true reward)", *args.methods]
     times: dict[str, list[float]] = {name: [] for name in names}
@@ -129,7 +124,7 @@ def main() -> None:
         f"# Speed on {args.env}: wall time per env step against plain PPO",
         "",
         f"- command: `python benchmarks/speed.py {' '.join(sys.argv[1:])}`",
-        f"- revision: {_revision()}",
+        f"- revision: {started_at[:12]}{'+dirty' if started_at.endswith('+dirty') else ''}",
         f"- machine: {platform.machine()}, {os.cpu_count()} CPUs, {platform.platform()}, "
         f"torch {torch.__version__}, {args.threads} torch thread(s)",
         f"- date: {time.strftime('%Y-%m-%d %H:%M')}",
