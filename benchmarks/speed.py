@@ -99,6 +99,7 @@ def main() -> None:
     from hoil.versions import revision
 
     started_at = revision()  # the code measured (the tree may change while this runs)
+    load_before = os.getloadavg()[0]
 
     names = ["ppo (true reward)", *args.methods]
     times: dict[str, list[float]] = {name: [] for name in names}
@@ -128,6 +129,8 @@ def main() -> None:
         f"- machine: {platform.machine()}, {os.cpu_count()} CPUs, {platform.platform()}, "
         f"torch {torch.__version__}, {args.threads} torch thread(s)",
         f"- date: {time.strftime('%Y-%m-%d %H:%M')}",
+        f"- load average at the start / end: {load_before:.1f} / {os.getloadavg()[0]:.1f} "
+        "(above the core count, wall ratios mix in other processes' work; CPU ratios less)",
         f"- {args.steps} env steps per method and round, {args.repeats} rounds, medians",
         "",
         "| method | wall (s) | CPU (s) | CPU ms / env step | ratio to PPO (CPU) "

@@ -1,0 +1,80 @@
+"""Methods side by side: final normalised returns over seeds and mean learning curves.
+
+    python benchmarks/compare.py --runs ~/.cache/hoil/runs --name hopper-b0.25-1M \\
+        --env Hopper-v5 --budget 0.25 --methods iwre iw-rand gail-rand iw gail tpil gama ppo-l
+
+Reads every finished run folder under ``--runs`` (``hoil train`` writes them),
+keeps those of ``--env`` / ``--budget`` / ``--methods``, and writes
+``benchmarks/results/<name>.md`` (the table, with the runs' commands, hoil
+revisions, versions and wall times, and this script's command, machine and date)
+and ``<name>.png`` (mean normalised return over seeds, min-max band).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+from hoil.experiments.report import collect_runs, final_scores_markdown, plot_mean_curves
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=Path, required=True, help="folder holding run folders")
+    parser.add_argument("--name", required=True, help="results file name (no suffix)")
+    parser.add_argument("--env", action="append", required=True, help="split name(s)")
+    parser.add_argument("--budget", type=float, action="append", help="budget ratio(s)")
+    parser.add_argument("--methods", nargs="+", required=True)
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
+    args = parser.parse_args()
+
+    runs = [
+        r for r in collect_runs(args.runs)
+        if r.config["env"] in args.env and r.config["method"] in args.methods
+        and (args.budget is None or float(r.config["budget_ratio"]) in args.budget)
+    ]  # fmt: skip
+    if not runs:
+        sys.exit(f"compare.py: no finished runs of {args.env} {args.methods} under {args.runs}")
+    table = final_scores_markdown(runs, order=args.methods)
+    print(table)
+    args.out.mkdir(parents=True, exist_ok=True)
+    figure = plot_mean_curves(runs, args.out / f"{args.name}.png", args.name)
+    provenance = ["| run | command | hoil revision | wall min |", "| --- | --- | --- | --- |"]
+    for r in sorted(runs, key=lambda r: (r.config["method"], r.config["seed"])):
+        record = json.loads((r.folder / "config.json").read_text())
+        revision = record["versions"].get("hoil_revision", "not recorded (before it was)")
+        provenance.append(
+            f"| {r.folder.name} | `{record['command']}` | {revision[:12]} "
+            f"| {r.final('time/wall_s') / 60:.1f} |"
+        )
+    versions = json.loads((runs[0].folder / "config.json").read_text())["versions"]
+    lines = [
+        f"# {args.name}: final normalised return per method",
+        "",
+        f"- command: `python benchmarks/compare.py {' '.join(sys.argv[1:])}`",
+        f"- machine: {platform.machine()}, {os.cpu_count()} CPUs, {platform.platform()}",
+        f"- versions (first run): {', '.join(f'{k} {v}' for k, v in versions.items())}",
+        f"- date: {time.strftime('%Y-%m-%d %H:%M')}",
+        "- normalised = (R - R_random) / (R_expert - R_random) with the zoo card's returns;",
+        "  final = the last evaluation (10 episodes of the true env, learner view).",
+        "",
+        table,
+        f"![mean curves]({figure.name})",
+        "",
+        "## Runs",
+        "",
+        *provenance,
+        "",
+    ]
+    path = args.out / f"{args.name}.md"
+    path.write_text("\n".join(lines))
+    print(f"wrote {path} and {figure}")
+
+
+if __name__ == "__main__":
+    main()
