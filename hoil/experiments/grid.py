@@ -1,0 +1,233 @@
+"""A sweep's grid: envs x methods x budget ratios x numbers of demonstrations x seeds.
+
+A :class:`SweepGrid` holds the axes and the settings shared by every cell; its
+:meth:`~SweepGrid.cells` expands it into :class:`Cell` objects, each an
+ordinary :class:`~hoil.experiments.run.RunConfig` plus the folder, relative to
+the sweep folder, that its run lives in (``Hopper-v5/iwre/b0.25/demos20/seed0``).
+Expanding builds every cell's ``RunConfig``, so a bad env, method, budget or
+option fails before any run starts, with the run config's one-line error.
+
+Grids come from presets (:mod:`hoil.experiments.presets`), from a JSON or TOML
+file with the field names below as keys, and from flags, applied in that order.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from hoil.errors import HoilError
+
+UNLIMITED_ONLY = ("lbc",)
+"""Methods that read the expert view of every sample: the grid gives them the
+budget ratio ``inf`` only, whatever its budget axis says."""
+
+_AXES = ("envs", "methods", "budget_ratios", "demos", "seeds")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One run of a sweep: its config and its folder relative to the sweep folder."""
+
+    name: str
+    config: Any  # RunConfig (imported lazily: it pulls in torch)
+
+
+@dataclass(frozen=True)
+class SweepGrid:
+    """The axes of a sweep and the run settings its cells share."""
+
+    envs: tuple[str, ...] = ("Hopper",)
+    methods: tuple[str, ...] = ("iwre",)
+    budget_ratios: tuple[float, ...] = (0.25,)
+    demos: tuple[int, ...] = (20,)
+    seeds: tuple[int, ...] = (0,)
+    steps: int = 1_000_000
+    """Env steps of each run (MuJoCo and any index split)."""
+    atari_steps: int | None = None
+    """Env steps of the runs on Atari splits (``None``: ``steps``)."""
+    evolving: int = 20
+    segment_steps: int = 50_000
+    eval_episodes: int = 10
+    n_envs: int = 8
+    expert: str = "expert"
+    pi1: str = "pi1"
+    diagnostics: bool = False
+    method_options: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Per method, overrides of its config: ``{"iwre": {"update_every": 1}}``."""
+
+    # ------------------------------------------------------------ building
+
+    @classmethod
+    def from_dict(cls, raw: dict[str, Any], where: str = "grid") -> SweepGrid:
+        """A grid from plain values (a config file, flags): lists for the axes,
+        ``"inf"`` allowed as a budget ratio; one-line errors naming ``where``."""
+        return cls().updated(raw, where)
+
+    def updated(self, raw: dict[str, Any], where: str = "grid") -> SweepGrid:
+        """This grid with the fields in ``raw`` replaced (validated, see :meth:`from_dict`)."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(raw) - known)
+        if unknown:
+            raise HoilError(
+                f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+            )
+        values: dict[str, Any] = {}
+        for key, value in raw.items():
+            values[key] = _parse_field(key, value, f"{where}: {key}")
+        return replace(self, **values)
+
+    @classmethod
+    def from_file(cls, path: Path, base: SweepGrid | None = None) -> tuple[SweepGrid, dict]:
+        """``(grid, extra)`` from a ``.json`` or ``.toml`` file; ``extra`` holds its
+        ``preset`` and ``scale`` keys (applied by the caller before the file's own)."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as err:
+            raise HoilError(f"{path}: cannot read the sweep config ({err.strerror})") from None
+        try:
+            raw = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
+        except (ValueError, tomllib.TOMLDecodeError) as err:
+            raise HoilError(
+                f"{path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})"
+            ) from None
+        if not isinstance(raw, dict):
+            raise HoilError(f"{path}: expected a table of grid keys")
+        extra = {k: raw.pop(k) for k in ("preset", "scale") if k in raw}
+        return (base or cls()).updated(raw, str(path)), extra
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON values (``inf`` as the string ``"inf"``), for ``sweep.json``."""
+        out = asdict(self)
+        out["budget_ratios"] = ["inf" if math.isinf(b) else b for b in self.budget_ratios]
+        for axis in _AXES:
+            out[axis] = list(out[axis])
+        return out
+
+    # ----------------------------------------------------------- expanding
+
+    def steps_for(self, split: Any) -> int:
+        if split.kind == "atari" and self.atari_steps is not None:
+            return self.atari_steps
+        return self.steps
+
+    def cells(self) -> list[Cell]:
+        """Every cell, env-major then method, budget, demos, seed; duplicates dropped."""
+        from hoil.algorithms.core import PPOConfig
+        from hoil.experiments.run import RunConfig
+        from hoil.splits import load_split
+
+        cells: dict[str, Cell] = {}
+        for env in self.envs:
+            split = load_split(env)
+            for method in self.methods:
+                budgets = (math.inf,) if method in UNLIMITED_ONLY else self.budget_ratios
+                for budget in budgets:
+                    for demos in self.demos:
+                        for seed in self.seeds:
+                            name = cell_name(split.name, method, budget, demos, seed)
+                            if name in cells:
+                                continue
+                            config = RunConfig(
+                                env=split.name,
+                                method=method,
+                                method_options=self.method_options.get(method, {}),
+                                budget_ratio=budget,
+                                steps=self.steps_for(split),
+                                seed=seed,
+                                demos=demos,
+                                evolving=self.evolving,
+                                expert=self.expert,
+                                pi1=self.pi1,
+                                segment_steps=self.segment_steps,
+                                eval_episodes=self.eval_episodes,
+                                diagnostics=self.diagnostics,
+                                ppo=PPOConfig(n_envs=self.n_envs),
+                            )
+                            cells[name] = Cell(name, config)
+        if not cells:
+            raise HoilError("the sweep grid is empty (an axis has no values)")
+        return list(cells.values())
+
+
+def cell_name(env: str, method: str, budget: float, demos: int, seed: int) -> str:
+    """``Hopper-v5/iwre/b0.25/demos20/seed0`` (``binf`` for an unlimited budget)."""
+    return f"{env}/{method}/b{_budget_text(budget)}/demos{demos}/seed{seed}"
+
+
+def _budget_text(budget: float) -> str:
+    return "inf" if math.isinf(budget) else f"{budget:g}"
+
+
+def _parse_field(key: str, value: Any, where: str) -> Any:
+    if key in _AXES:
+        items = value if isinstance(value, list | tuple) else [value]
+        if not items:
+            raise HoilError(f"{where}: needs at least one value")
+        parse = {"envs": _text, "methods": _method, "budget_ratios": _budget, "demos": _positive,
+                 "seeds": _seed}[key]  # fmt: skip
+        return tuple(parse(item, where) for item in items)
+    if key in ("steps", "evolving", "segment_steps", "eval_episodes", "n_envs"):
+        return _positive(value, where)
+    if key == "atari_steps":
+        return None if value is None else _positive(value, where)
+    if key in ("expert", "pi1"):
+        return _text(value, where)
+    if key == "diagnostics":
+        if not isinstance(value, bool):
+            raise HoilError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if not isinstance(value, dict) or not all(isinstance(v, dict) for v in value.values()):
+        raise HoilError(f"{where}: expected a table of method -> options, got {value!r}")
+    return {str(k): dict(v) for k, v in value.items()}  # method_options
+
+
+def _text(value: Any, where: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise HoilError(f"{where}: expected a name, got {value!r}")
+    return value
+
+
+def _method(value: Any, where: str) -> str:
+    from hoil.algorithms.registry import METHODS
+
+    name = _text(value, where)
+    if name not in METHODS:
+        raise HoilError(f"{where}: unknown method {name!r}; known: {', '.join(sorted(METHODS))}")
+    return name
+
+
+def _budget(value: Any, where: str) -> float:
+    from hoil.oracle import Budget
+
+    if isinstance(value, bool) or not isinstance(value, int | float | str):
+        raise HoilError(f"{where}: expected a number or 'inf', got {value!r}")
+    try:
+        return Budget.parse(value).ratio
+    except HoilError as err:
+        raise HoilError(f"{where}: {err}") from None
+
+
+def _positive(value: Any, where: str) -> int:
+    return _integer(value, where, 1, "positive")
+
+
+def _seed(value: Any, where: str) -> int:
+    return _integer(value, where, 0, "non-negative")
+
+
+def _integer(value: Any, where: str, minimum: int, what: str) -> int:
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)  # 4e7 in a config file
+    if isinstance(value, str):
+        with contextlib.suppress(ValueError):
+            value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise HoilError(f"{where}: expected a {what} integer, got {value!r}")
+    return value

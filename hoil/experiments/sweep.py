@@ -1,0 +1,239 @@
+"""A sweep: every cell of a grid as an ordinary run folder under one sweep folder.
+
+Sweep folder::
+
+    sweep.json        the grid, its cells, the command, versions (written atomically)
+    .sweep.lock       held (flock, exclusive) while a sweep runs here
+    Hopper-v5/iwre/b0.25/demos20/seed0/   one run folder per cell (see
+                      :mod:`hoil.experiments.run`), plus done.json and log.txt
+
+Running the same command again continues a sweep: done cells are skipped,
+started ones resume from their last checkpoint (a run resumes to the same
+numbers, so a killed sweep ends with the metrics of an uninterrupted one), new
+ones start. A second sweep on a folder whose lock is held is refused.
+
+The datasets every cell needs are made before any worker starts, one at a time,
+so that parallel workers never write one dataset folder at once.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import math
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hoil.errors import HoilError
+from hoil.experiments.cell import cell_state
+from hoil.experiments.grid import Cell, SweepGrid
+from hoil.io import atomic_write_text
+from hoil.versions import versions
+
+LOCK_NAME = ".sweep.lock"
+
+
+class SweepLock:
+    """An exclusive, non-blocking ``flock`` on the sweep folder's lock file.
+
+    The kernel drops it when the holder dies (even of SIGKILL), so a killed
+    sweep never leaves a stale lock behind.
+    """
+
+    def __init__(self, folder: Path) -> None:
+        self.path = Path(folder) / LOCK_NAME
+        self._handle: Any = None
+
+    def __enter__(self) -> SweepLock:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        handle = open(self.path, "a+")  # held until __exit__
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            handle.close()
+            raise HoilError(
+                f"{self.path.parent}: another sweep ({holder}) is running in this folder; "
+                "wait for it to end or use another --out"
+            ) from None
+        handle.truncate(0)
+        handle.write(f"pid {os.getpid()}")
+        handle.flush()
+        self._handle = handle
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._handle.close()  # releases the lock
+        self._handle = None
+
+
+@dataclass
+class SweepOutcome:
+    """What a sweep call did: cell names by what happened to them."""
+
+    total: int
+    skipped: list[str] = field(default_factory=list)
+    resumed: list[str] = field(default_factory=list)
+    finished: list[str] = field(default_factory=list)
+    failed: dict[str, str] = field(default_factory=dict)
+
+
+def _record(folder: Path, grid: SweepGrid, cells: list[Cell], backend: str) -> None:
+    """Write ``sweep.json``; refuse a folder that holds a sweep of another grid."""
+    path = folder / "sweep.json"
+    mine = grid.to_dict()
+    if path.exists():
+        try:
+            theirs = json.loads(path.read_text())["grid"]
+        except (OSError, ValueError, KeyError) as err:
+            raise HoilError(f"{path}: unreadable sweep record ({err})") from None
+        changed = sorted(k for k in mine if theirs.get(k) != json.loads(json.dumps(mine[k])))
+        if changed:
+            raise HoilError(
+                f"{folder}: holds a sweep of another grid ({', '.join(changed)}); "
+                "use another --out or the same settings"
+            )
+    record = {
+        "grid": mine,
+        "cells": [cell.name for cell in cells],
+        "command": " ".join(sys.argv),
+        "backend": backend,
+        "versions": versions(),
+        "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    atomic_write_text(path, json.dumps(record, indent=2))
+
+
+def prepare_datasets(cells: list[Cell], log: Callable[[str], None]) -> None:
+    """Make (or verify) each distinct dataset of the cells, one after another."""
+    from hoil.data.datasets import load_demonstrations, load_evolving
+
+    wanted: dict[tuple, Callable[[], Any]] = {}
+    for cell in cells:
+        c = cell.config
+        wanted[("demos", c.env, c.demos, c.seed, c.expert)] = lambda c=c: load_demonstrations(
+            c.env, c.demos, c.seed, c.expert
+        )
+        wanted[("evolving", c.env, c.evolving, c.seed, c.pi1)] = lambda c=c: load_evolving(
+            c.env, c.evolving, c.seed, c.pi1
+        )
+    for load in wanted.values():
+        load()
+    log(f"datasets ready: {len(wanted)}")
+
+
+class _Progress:
+    """done/total and an ETA from this call's pace (a tqdm bar on a terminal)."""
+
+    def __init__(self, total: int, done: int, bar: bool, log: Callable[[str], None]) -> None:
+        self.total, self.done, self.started_with = total, done, done
+        self.started = time.monotonic()
+        self.log = log
+        self.bar = None
+        if bar:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=done, unit="cell", desc="sweep",
+                            dynamic_ncols=True)  # fmt: skip
+
+    def eta(self) -> str:
+        ran = self.done - self.started_with
+        if ran == 0:
+            return "?"
+        seconds = (time.monotonic() - self.started) / ran * (self.total - self.done)
+        return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
+
+    def step(self, message: str) -> None:
+        self.done += 1
+        line = f"[{self.done}/{self.total}] {message}  (ETA {self.eta()})"
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.write(line, file=sys.stderr)
+        else:
+            self.log(line)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _summary_text(summary: dict[str, Any]) -> str:
+    text = f"step {summary['step']:,.0f}, return {summary['eval/return_mean']:.1f}"
+    score = summary.get("eval/normalised")
+    if score is not None and not math.isnan(score):
+        text += f" ({score:.2f} normalised)"
+    return text
+
+
+def run_sweep(
+    grid: SweepGrid,
+    folder: Path,
+    workers: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    cpus_per_task: int = 1,
+    progress: bool = False,
+    log: Callable[[str], None] | None = None,
+) -> SweepOutcome:
+    """Run (or continue) the sweep of ``grid`` in ``folder``; see the module docstring.
+
+    Cells that fail are reported in the outcome (their traceback in the cell's
+    ``error.txt``) while the other cells go on.
+    """
+    from hoil.experiments.backends import run_local, run_ray
+
+    def say(message: str) -> None:
+        (log or (lambda m: print(m, file=sys.stderr, flush=True)))(message)
+
+    folder = Path(folder)
+    cells = grid.cells()
+    with SweepLock(folder):
+        _record(folder, grid, cells, backend)
+        outcome = SweepOutcome(total=len(cells))
+        tasks = []
+        for cell in cells:
+            state = cell_state(folder / cell.name)
+            if state == "done":
+                outcome.skipped.append(cell.name)
+                continue
+            if state == "started":
+                outcome.resumed.append(cell.name)
+            tasks.append((cell.name, cell.config.to_dict(), str(folder / cell.name)))
+        say(
+            f"{folder}: {len(cells)} cells: {len(outcome.skipped)} done (skipped), "
+            f"{len(outcome.resumed)} to resume, {len(tasks) - len(outcome.resumed)} new"
+        )
+        if not tasks:
+            return outcome
+        prepare_datasets([c for c in cells if c.name in {t[0] for t in tasks}], say)
+        bar = _Progress(len(cells), len(outcome.skipped), progress, say)
+
+        def on_done(name: str, summary: dict[str, Any] | None, error: BaseException | None) -> None:
+            if error is None:
+                assert summary is not None
+                outcome.finished.append(name)
+                (folder / name / "error.txt").unlink(missing_ok=True)  # of an earlier try
+                bar.step(f"{name}: {_summary_text(summary)}")
+                return
+            outcome.failed[name] = f"{type(error).__name__}: {error}"
+            trace = "".join(traceback.format_exception(error))
+            atomic_write_text(folder / name / "error.txt", trace)
+            bar.step(f"{name}: FAILED: {outcome.failed[name]}")
+
+        try:
+            if backend == "local":
+                run_local(tasks, on_done, min(workers or os.cpu_count() or 1, len(tasks)))
+            elif backend == "ray":
+                run_ray(tasks, on_done, address, cpus_per_task)
+            else:
+                raise HoilError(f"unknown backend {backend!r}; known: local, ray")
+        finally:
+            bar.close()
+    return outcome

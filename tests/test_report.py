@@ -1,0 +1,156 @@
+"""hoil report on a synthetic sweep: figures, the IQM table (rliable) against a hand
+computation, the query-efficiency areas, unfinished runs left out."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from hoil.cli import main
+from hoil.experiments.report import (
+    collect_runs,
+    final_scores_markdown,
+    plot_mean_curves,
+    score_table,
+    trapezoid_area,
+)
+
+PNG = b"\x89PNG\r\n\x1a\n"
+SCORES = {  # final eval/normalised of iwre b0.25 d20, per env, seeds 0..3
+    "Hopper-v5": [0.1, 0.9, 0.3, 0.5],
+    "Swimmer-v5": [0.2, 1.0, 0.0, 0.4],
+}
+# By hand: the 8 scores sorted are 0.0 0.1 0.2 0.3 | 0.4 0.5 0.9 1.0 ... the middle
+# half is 0.2 0.3 0.4 0.5, so the IQM is 1.4 / 4 = 0.35; the mean is 3.4 / 8 = 0.425.
+IQM, MEAN = 0.35, 0.425
+RETURNS = {0.0: 100.0, 0.25: 200.0, 0.5: 400.0}  # Hopper iwre d20: mean final return per budget
+# By hand: 0.25 * (100 + 200) / 2 + 0.25 * (200 + 400) / 2 = 37.5 + 75 = 112.5
+AREA = 112.5
+
+
+def _fake_run(
+    root: Path,
+    env: str,
+    method: str,
+    budget: float,
+    demos: int,
+    seed: int,
+    final: dict[str, float],
+    steps: int = 1024,
+    done_steps: int = 1024,
+    hon: bool = False,
+) -> None:
+    folder = root / env / method / f"b{budget:g}" / f"demos{demos}" / f"seed{seed}"
+    folder.mkdir(parents=True)
+    config = {"env": env, "method": method, "budget_ratio": budget, "demos": demos,
+              "seed": seed, "steps": steps}  # fmt: skip
+    (folder / "config.json").write_text(json.dumps({"config": config}))
+    rows = []
+    for step in range(512, done_steps + 1, 512):
+        share = step / done_steps
+        row = {"step": step, **{k: v * share for k, v in final.items()},
+               "oracle/queries_used": step * budget, "time/wall_s": step / 100}  # fmt: skip
+        if hon:
+            for region in "HON":
+                row[f"hon/accuracy_{region}"] = 0.5 * share
+                row[f"hon/percentage_{region}"] = 1 / 3
+        rows.append(row)
+    with open(folder / "metrics.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+@pytest.fixture
+def sweep(tmp_path: Path) -> Path:
+    root = tmp_path / "sweep"
+    for env, scores in SCORES.items():
+        for seed, score in enumerate(scores):
+            _fake_run(root, env, "iwre", 0.25, 20, seed,
+                      {"eval/return_mean": 10 * score, "eval/normalised": score})  # fmt: skip
+    for budget, mean in RETURNS.items():
+        for seed, offset in enumerate((-3.0, -1.0, 1.0, 3.0)):  # mean over seeds: `mean`
+            final = {"eval/return_mean": mean + offset, "eval/normalised": 0.1}
+            _fake_run(root, "Hopper-v5", "gail-rand", budget, 20, seed, final, hon=True)
+    for demos in (4, 10):
+        _fake_run(root, "Hopper-v5", "iwre", 0.25, demos, 0,
+                  {"eval/return_mean": demos, "eval/normalised": 0.2})  # fmt: skip
+    _fake_run(root, "Hopper-v5", "gama", 0.25, 20, 0,  # unfinished: 512 of 1024 steps
+              {"eval/return_mean": 1.0, "eval/normalised": 0.9}, done_steps=512)  # fmt: skip
+    return root
+
+
+def test_iqm_and_ci_match_the_hand_computation(sweep: Path) -> None:
+    rows = {(r["method"], r["budget"], r["demos"]): r for r in score_table(collect_runs(sweep))}
+    row = rows[("iwre", 0.25, 20)]
+    assert row["tasks"] == ["Hopper-v5", "Swimmer-v5"]
+    assert row["runs"] == 4
+    assert row["iqm"] == pytest.approx(IQM)
+    assert row["mean"] == pytest.approx(MEAN)
+    assert 0.0 <= row["iqm_low"] < IQM < row["iqm_high"] <= 1.0  # resampled scores vary
+    assert ("gama", 0.25, 20) not in rows  # unfinished runs are left out
+
+
+def test_trapezoid_area() -> None:
+    assert trapezoid_area([0.5, 0.0, 0.25], [400.0, 100.0, 200.0]) == pytest.approx(AREA)
+    assert trapezoid_area([0.0, 1.0], [2.0, 2.0]) == pytest.approx(2.0)
+
+
+def test_report_writes_figures_and_tables(sweep: Path) -> None:
+    assert main(["report", str(sweep), "--reps", "2000"]) == 0
+    for name in ("curves-Hopper-v5", "curves-Swimmer-v5", "budget-Hopper-v5", "demos-Hopper-v5",
+                 "hon-Hopper-v5", "query-efficiency"):  # fmt: skip
+        assert (sweep / f"{name}.png").read_bytes()[:8] == PNG, name
+    assert not (sweep / "budget-Swimmer-v5.png").exists()  # one budget only there
+    assert not (sweep / "hon-Swimmer-v5.png").exists()  # no H/O/N columns there
+    report = (sweep / "report.md").read_text()
+    match = re.search(
+        r"\| iwre \| 0\.25 \| 20 \| Hopper-v5, Swimmer-v5 \| 4 \| ([\d.]+) "
+        r"\| \[([\d.]+), ([\d.]+)\] \| ([\d.]+) \|",
+        report,
+    )
+    assert match, report
+    iqm, low, high, mean = map(float, match.groups())
+    assert (iqm, mean) == (IQM, MEAN)
+    assert low < iqm < high
+    assert "| Hopper-v5 | gail-rand | 20 | 0, 0.25, 0.5 | 112.50 |" in report
+    assert "1 unfinished runs left out" in report
+    for png in ("curves-Hopper-v5.png", "query-efficiency.png"):
+        assert f"]({png})" in report
+
+
+def test_report_out_folder_and_errors(sweep: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "elsewhere"
+    assert main(["report", str(sweep), "--out", str(out), "--reps", "200"]) == 0
+    assert (out / "report.md").exists() and not (sweep / "report.md").exists()
+    capsys.readouterr()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["report", str(empty)]) == 1
+    assert main(["report", str(tmp_path / "missing")]) == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 2 and all(line.startswith("hoil: error: ") for line in lines)
+
+
+def test_earlier_helpers_still_work(sweep: Path, tmp_path: Path) -> None:
+    results = collect_runs(sweep)
+    assert len(results) == 8 + 12 + 2  # finished runs only
+    table = final_scores_markdown(results, order=["iwre"])
+    assert table.count("\n") == 2 + 1 + 3 + 1  # header, iwre b0.25, gail-rand x3, Swimmer
+    path = plot_mean_curves(results, tmp_path / "mean.png", "all")
+    assert path.read_bytes()[:8] == PNG
+
+
+def test_an_offline_run_is_finished_at_step_0(tmp_path: Path) -> None:
+    final = {"eval/return_mean": 5.0, "eval/normalised": 0.5}
+    _fake_run(tmp_path, "Hopper-v5", "bc", 0.25, 20, 0, final, done_steps=512)
+    _fake_run(tmp_path, "Hopper-v5", "iwre", 0.25, 20, 0, final, done_steps=512)
+    for run in ("bc", "iwre"):  # both evaluated once; bc trains offline and is done then
+        metrics = tmp_path / f"Hopper-v5/{run}/b0.25/demos20/seed0/metrics.csv"
+        metrics.write_text(metrics.read_text().replace("\n512,", "\n0,"))
+    (result,) = collect_runs(tmp_path)
+    assert result.config["method"] == "bc" and result.rows[-1]["step"] == 0

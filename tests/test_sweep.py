@@ -1,0 +1,238 @@
+"""hoil sweep: grid expansion (flags, files, presets), one-line errors, kill -9 and
+rerun (done cells skipped, the started one resumed, the same numbers), the lock,
+and the Ray backend giving the local backend's numbers."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hoil.algorithms.registry import METHODS
+from hoil.cli import main
+from hoil.experiments.presets import PRESETS, SCALES, build_grid, preset_grid
+from hoil.experiments.sweep import SweepLock, run_sweep
+from hoil.testing import random_zoo_policy
+
+CELLS = ("Hopper-v5/gail/b0.25/demos2/seed0", "Hopper-v5/gail/b0.25/demos2/seed1")
+
+
+def _tiny(policy: str) -> list[str]:
+    return ["sweep", "--envs", "Hopper", "--methods", "gail", "--budget-ratios", "0.25",
+            "--seeds", "0", "1", "--steps", "2048", "--segment-steps", "512",
+            "--eval-episodes", "1", "--demos", "2", "--evolving", "2", "--n-envs", "2",
+            "--expert", policy, "--pi1", policy]  # fmt: skip
+
+
+def _rows(run: Path) -> list[dict[str, str]]:
+    with open(run / "metrics.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    for row in rows:
+        row.pop("time/wall_s")
+    return rows
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory):
+    """(flags of a 2-cell sweep, the folder of its uninterrupted run), in a fresh cache."""
+    root = tmp_path_factory.mktemp("sweep")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("HOIL_CACHE", str(root / "cache"))
+        policy = root / "policy.npz"
+        random_zoo_policy("Hopper-v5", "state", seed=1).save(policy)
+        flags = _tiny(str(policy))
+        whole = root / "whole"
+        assert main([*flags, "--workers", "2", "--out", str(whole)]) == 0
+        yield flags, whole
+
+
+# ----------------------------------------------------------------- the grid
+
+
+def _dry_run(capsys, *argv: str) -> list[str]:
+    assert main(["sweep", *argv, "--dry-run"]) == 0
+    return capsys.readouterr().out.splitlines()[:-1]
+
+
+def test_flags_expand_to_named_cells(capsys) -> None:
+    names = _dry_run(capsys, "--envs", "Hopper", "--methods", "iwre,lbc", "--budget-ratios",
+                     "0", "0.5", "--demos", "4", "--seeds", "0", "1")  # fmt: skip
+    assert names == [
+        "Hopper-v5/iwre/b0/demos4/seed0",
+        "Hopper-v5/iwre/b0/demos4/seed1",
+        "Hopper-v5/iwre/b0.5/demos4/seed0",
+        "Hopper-v5/iwre/b0.5/demos4/seed1",
+        "Hopper-v5/lbc/binf/demos4/seed0",  # lbc reads every expert view: inf only
+        "Hopper-v5/lbc/binf/demos4/seed1",
+    ]
+
+
+@pytest.mark.parametrize("suffix", [".json", ".toml"])
+def test_config_file_then_flags(tmp_path: Path, suffix: str) -> None:
+    path = tmp_path / f"grid{suffix}"
+    if suffix == ".json":
+        path.write_text(json.dumps({"preset": "demonstrations", "seeds": [3], "steps": 4096,
+                                    "method_options": {"iwre": {"update_every": 1}}}))  # fmt: skip
+    else:
+        path.write_text('preset = "demonstrations"\nseeds = [3]\nsteps = 4096\n'
+                        "[method_options.iwre]\nupdate_every = 1\n")  # fmt: skip
+    grid, label = build_grid(None, None, path, {"demos": ["4"]})
+    cells = grid.cells()
+    assert [c.name for c in cells] == ["Hopper-v5/iwre/b0.25/demos4/seed3"]
+    config = cells[0].config
+    assert (config.steps, config.segment_steps, config.method_options) == (
+        4096,
+        512,
+        {"update_every": 1},
+    )  # steps from the file, segments from the smoke preset
+    assert label.startswith("demonstrations-smoke-") and label != "demonstrations-smoke"
+
+
+@pytest.mark.parametrize("scale", SCALES)
+@pytest.mark.parametrize("preset", PRESETS)
+def test_presets_expand_at_every_scale(preset: str, scale: str) -> None:
+    grid = preset_grid(preset, scale)
+    cells = grid.cells()
+    methods = {c.config.method for c in cells}
+    budgets = {c.config.budget_ratio for c in cells if c.config.method != "lbc"}
+    demos = {c.config.demos for c in cells}
+    seeds = {c.config.seed for c in cells}
+    assert len(cells) == len({c.name for c in cells})
+    if preset == "budget-study":
+        assert methods == {"iwre", "gail-rand", "iw-rand", "tpil", "gama"}
+    elif preset == "method-comparison":
+        assert methods == set(METHODS) - {"gail-homogeneous"}
+        assert {c.config.budget_ratio for c in cells if c.config.method == "lbc"} == {math.inf}
+    else:
+        assert methods == {"iwre"}
+    if scale == "paper":
+        assert seeds == {0, 1, 2, 3, 4}
+        steps = {c.config.env: c.config.steps for c in cells}
+        assert steps["Hopper-v5"] == 40_000_000 and steps["Qbert-v5"] == 20_000_000
+        assert len(steps) == 8
+        if preset == "budget-study":
+            assert budgets == {0.0, 0.1, 0.25, 0.4, 0.5}
+        if preset == "demonstrations":
+            assert demos == {4, 10, 20}
+        n_budgets = {"budget-study": 5, "method-comparison": 1, "demonstrations": 1}[preset]
+        assert len(cells) == 8 * len(methods) * n_budgets * len(demos) * 5
+    elif scale == "smoke":
+        assert {c.config.steps for c in cells} == {1024} and seeds == {0}
+    else:
+        assert len(seeds) >= 2 and {c.config.env for c in cells} == {"Hopper-v5"}
+
+
+@pytest.mark.parametrize(
+    ("argv", "code", "fragment"),
+    [
+        (["--preset", "nope"], 2, "invalid choice"),
+        (["--budget-ratios", "-0.1"], 1, "budget ratio must be >= 0"),
+        (["--methods", "iwre,nope"], 1, "unknown method 'nope'"),
+        (["--envs", "Hopper-v9"], 1, "Hopper-v9"),
+        (["--seeds", "-1"], 1, "non-negative"),
+        (["--scale", "quick"], 1, "needs a preset"),
+        (["--config", "missing.toml"], 1, "missing.toml"),
+    ],
+)
+def test_bad_input_is_one_line(capsys, argv: list[str], code: int, fragment: str) -> None:
+    try:
+        got = main(["sweep", *argv, "--dry-run"])
+    except SystemExit as exit_:
+        got = exit_.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert got == code
+    assert len(err) == 1 and err[0].startswith("hoil: error: ") and fragment in err[0], err
+
+
+def test_bad_config_keys_are_one_line(tmp_path: Path, capsys) -> None:
+    path = tmp_path / "grid.toml"
+    path.write_text("seeds = [0]\nsteeps = 5\n")
+    assert main(["sweep", "--config", str(path), "--dry-run"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown key(s) steeps" in err[0]
+
+
+# ------------------------------------------------------------- running
+
+
+def test_sweep_record(tiny) -> None:
+    _, whole = tiny
+    record = json.loads((whole / "sweep.json").read_text())
+    assert record["cells"] == list(CELLS)
+    assert record["grid"]["seeds"] == [0, 1] and record["grid"]["budget_ratios"] == [0.25]
+    assert {"python", "torch", "hoil_revision"} <= set(record["versions"])
+    assert "sweep" in record["command"]
+    for name in CELLS:
+        assert len(_rows(whole / name)) == 4
+        assert (whole / name / "done.json").exists() and (whole / name / "policy.zip").exists()
+    assert _rows(whole / CELLS[0]) != _rows(whole / CELLS[1])  # seeds differ
+
+
+def test_kill_9_midway_then_rerun_skips_and_resumes(tiny, tmp_path: Path, capsys) -> None:
+    flags, whole = tiny
+    out = tmp_path / "killed"
+    argv = [*flags, "--workers", "1", "--out", str(out)]  # one cell after the other
+    proc = subprocess.Popen([sys.executable, "-m", "hoil.cli", *argv], env=os.environ.copy(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    first, second = out / CELLS[0], out / CELLS[1]
+    deadline = time.monotonic() + 240
+    while not (second / "checkpoint" / "state.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)  # the first cell done, the second one checkpointed once
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert (first / "done.json").exists() and not (second / "done.json").exists()
+    before = (first / "metrics.csv").read_bytes(), (first / "metrics.csv").stat().st_mtime_ns
+    capsys.readouterr()
+    assert main(argv) == 0  # the same command again
+    err = capsys.readouterr().err
+    assert "1 done (skipped), 1 to resume, 0 new" in err
+    assert "[2/2]" in err and "ETA" in err
+    after = (first / "metrics.csv").read_bytes(), (first / "metrics.csv").stat().st_mtime_ns
+    assert after == before  # not re-run
+    assert "resuming after segment" in (second / "log.txt").read_text()
+    for name in CELLS:
+        assert _rows(out / name) == _rows(whole / name)  # nothing lost or duplicated
+
+
+def test_a_second_sweep_on_a_locked_folder_is_refused(tiny, tmp_path: Path, capsys) -> None:
+    flags, _ = tiny
+    out = tmp_path / "locked"
+    with SweepLock(out):
+        assert main([*flags, "--out", str(out)]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "another sweep" in err[0] and err[0].startswith("hoil: error:")
+        assert not (out / "sweep.json").exists()
+    with SweepLock(out):  # released: it can be taken again
+        pass
+
+
+def test_a_folder_of_another_grid_is_refused(tiny, capsys) -> None:
+    flags, whole = tiny
+    assert main([*flags, "--seeds", "0", "--out", str(whole)]) == 1
+    assert "another grid (seeds)" in capsys.readouterr().err
+
+
+def test_ray_backend_gives_the_local_numbers(tiny, tmp_path: Path) -> None:
+    ray = pytest.importorskip("ray")
+    flags, whole = tiny
+    policy = flags[flags.index("--expert") + 1]
+    grid, _ = build_grid(None, None, None, {
+        "envs": ["Hopper"], "methods": ["gail"], "budget_ratios": [0.25], "seeds": [0, 1],
+        "steps": 2048, "segment_steps": 512, "eval_episodes": 1, "demos": [2], "evolving": 2,
+        "n_envs": 2, "expert": policy, "pi1": policy})  # fmt: skip
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        outcome = run_sweep(grid, tmp_path / "ray", backend="ray", log=lambda m: None)
+    finally:
+        ray.shutdown()
+    assert sorted(outcome.finished) == list(CELLS) and not outcome.failed
+    for name in CELLS:
+        assert _rows(tmp_path / "ray" / name) == _rows(whole / name)
