@@ -169,7 +169,7 @@ def test_sweep_record(tiny) -> None:
     assert record["cells"] == list(CELLS)
     assert record["grid"]["seeds"] == [0, 1] and record["grid"]["budget_ratios"] == [0.25]
     assert {"python", "torch", "hoil_revision"} <= set(record["versions"])
-    assert "sweep" in record["command"]
+    assert record["command"] == " ".join(sys.argv)  # this process's command line (pytest's)
     for name in CELLS:
         assert len(_rows(whole / name)) == 4
         assert (whole / name / "done.json").exists() and (whole / name / "policy.zip").exists()
