@@ -23,6 +23,20 @@ from pathlib import Path
 from hoil.experiments.report import collect_runs, final_scores_markdown, plot_mean_curves
 
 
+def _as_hoil_command(command: str) -> str:
+    """``/some/env/bin/hoil train --env ...`` or ``.../cli.py train ...`` -> ``hoil train ...``:
+    the arguments, without the machine's paths to the program."""
+    words = command.split()
+    return "hoil " + " ".join(words[words.index("train") :]) if "train" in words else command
+
+
+def _without_cache_path(argv: list[str]) -> str:
+    """The arguments with the cache folder written as ``<cache>`` (no machine paths)."""
+    from hoil.paths import cache_dir
+
+    return " ".join(argv).replace(str(cache_dir()), "<cache>")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=Path, required=True, help="folder holding run folders")
@@ -47,16 +61,16 @@ def main() -> None:
     provenance = ["| run | command | hoil revision | wall min |", "| --- | --- | --- | --- |"]
     for r in sorted(runs, key=lambda r: (r.config["method"], r.config["seed"])):
         record = json.loads((r.folder / "config.json").read_text())
-        revision = record["versions"].get("hoil_revision", "not recorded (before it was)")
+        revision = record["versions"].get("hoil_revision", "not recorded")
         provenance.append(
-            f"| {r.folder.name} | `{record['command']}` | {revision[:12]} "
+            f"| {r.folder.name} | `{_as_hoil_command(record['command'])}` | {revision[:12]} "
             f"| {r.final('time/wall_s') / 60:.1f} |"
         )
     versions = json.loads((runs[0].folder / "config.json").read_text())["versions"]
     lines = [
         f"# {args.name}: final normalised return per method",
         "",
-        f"- command: `python benchmarks/compare.py {' '.join(sys.argv[1:])}`",
+        f"- command: `python benchmarks/compare.py {_without_cache_path(sys.argv[1:])}`",
         f"- machine: {platform.machine()}, {os.cpu_count()} CPUs, {platform.platform()}",
         f"- versions (first run): {', '.join(f'{k} {v}' for k, v in versions.items())}",
         f"- date: {time.strftime('%Y-%m-%d %H:%M')}",
