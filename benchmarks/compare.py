@@ -19,6 +19,7 @@ import platform
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from hoil.experiments.report import collect_runs, final_scores_markdown, plot_mean_curves
 
@@ -37,6 +38,34 @@ def _without_cache_path(argv: list[str]) -> str:
     return " ".join(argv).replace(str(cache_dir()), "<cache>")
 
 
+def _final_policy_lengths(runs: list, episodes: int) -> dict[Path, str]:
+    """Each run's saved policy (``policy.zip`` + ``vecnormalize.pkl``), replayed
+    deterministically for ``episodes`` evaluation episodes: ``"R1 (L1), ..."``.
+    Lengths tell apart returns that look alike (standing still on Hopper earns
+    about 1 per step for 1,000 steps)."""
+    import pickle
+
+    from stable_baselines3 import PPO
+
+    from hoil.experiments.run import EVAL_MAX_STEPS, EVAL_SEED
+    from hoil.zoo.acting import evaluate_episodes
+
+    out = {}
+    for r in runs:
+        model = PPO.load(r.folder / "policy.zip", device="cpu")
+        with open(r.folder / "vecnormalize.pkl", "rb") as f:
+            normaliser = pickle.load(f)
+
+        def act(obs: Any, rng: Any, model: Any = model, normaliser: Any = normaliser) -> Any:
+            return model.predict(normaliser.normalize_obs(obs), deterministic=True)[0]
+
+        returns, lengths = evaluate_episodes(
+            act, r.config["env"], "learner", episodes, EVAL_SEED, EVAL_MAX_STEPS
+        )
+        out[r.folder] = ", ".join(f"{g:.0f} ({n})" for g, n in zip(returns, lengths, strict=True))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=Path, required=True, help="folder holding run folders")
@@ -45,6 +74,9 @@ def main() -> None:
     parser.add_argument("--budget", type=float, action="append", help="budget ratio(s)")
     parser.add_argument("--methods", nargs="+", required=True)
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
+    parser.add_argument(
+        "--lengths", type=int, default=0, help="replay each final policy for N episodes"
+    )
     args = parser.parse_args()
 
     runs = [
@@ -58,13 +90,17 @@ def main() -> None:
     print(table)
     args.out.mkdir(parents=True, exist_ok=True)
     figure = plot_mean_curves(runs, args.out / f"{args.name}.png", args.name)
-    provenance = ["| run | command | hoil revision | wall min |", "| --- | --- | --- | --- |"]
+    lengths = _final_policy_lengths(runs, args.lengths) if args.lengths else {}
+    provenance = [
+        "| run | command | hoil revision | wall min | final policy: returns (lengths) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for r in sorted(runs, key=lambda r: (r.config["method"], r.config["seed"])):
         record = json.loads((r.folder / "config.json").read_text())
         revision = record["versions"].get("hoil_revision", "not recorded")
         provenance.append(
             f"| {r.folder.name} | `{_as_hoil_command(record['command'])}` | {revision[:12]} "
-            f"| {r.final('time/wall_s') / 60:.1f} |"
+            f"| {r.final('time/wall_s') / 60:.1f} | {lengths.get(r.folder, '-')} |"
         )
     versions = json.loads((runs[0].folder / "config.json").read_text())["versions"]
     lines = [
