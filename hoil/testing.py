@@ -17,6 +17,8 @@ milliseconds, so that data tests need neither training nor the shipped zoo.
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -181,6 +183,16 @@ def random_zoo_policy(
         step=0,
     )
     return ZooPolicy(header, arrays)
+
+
+def metric_rows_without_wall_time(run: Path) -> list[dict[str, str]]:
+    """A run folder's ``metrics.csv`` rows as text, without ``time/wall_s``: what two
+    runs of one config must agree on to the last digit."""
+    with open(Path(run) / "metrics.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    for row in rows:
+        row.pop("time/wall_s")
+    return rows
 
 
 def register_testing_envs() -> None:

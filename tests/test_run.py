@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
@@ -15,7 +14,7 @@ import pytest
 from stable_baselines3 import PPO
 
 from hoil.cli import main
-from hoil.testing import random_zoo_policy
+from hoil.testing import metric_rows_without_wall_time, random_zoo_policy
 
 TINY = ["train", "--env", "Hopper", "--steps", "4096", "--segment-steps", "512",
         "--eval-episodes", "2", "--demos", "2", "--evolving", "2", "--n-envs", "2"]  # fmt: skip
@@ -27,14 +26,6 @@ def policy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
     path = tmp_path / "policy.npz"
     random_zoo_policy("Hopper-v5", "state", seed=1).save(path)
     return str(path)
-
-
-def _rows(run: Path) -> list[dict[str, str]]:
-    with open(run / "metrics.csv") as handle:
-        rows = list(csv.DictReader(handle))
-    for row in rows:
-        row.pop("time/wall_s")
-    return rows
 
 
 def test_kill_9_and_resume_ends_with_the_same_numbers(tmp_path: Path, policy: str) -> None:
@@ -52,8 +43,10 @@ def test_kill_9_and_resume_ends_with_the_same_numbers(tmp_path: Path, policy: st
     assert state.exists() and not (killed / "policy.zip").exists()
     assert main([*args, "--out", str(killed)]) == 1  # refuses without --resume
     assert main([*args, "--out", str(killed), "--resume"]) == 0
-    assert _rows(killed) == _rows(tmp_path / "whole")
-    assert len(_rows(killed)) == 8
+    assert metric_rows_without_wall_time(killed) == metric_rows_without_wall_time(
+        tmp_path / "whole"
+    )
+    assert len(metric_rows_without_wall_time(killed)) == 8
     model = PPO.load(killed / "policy.zip", device="cpu")  # a plain SB3 PPO
     assert model.num_timesteps == 4096
 
@@ -67,7 +60,7 @@ def test_ppo_l_run_writes_a_complete_folder(tmp_path: Path, policy: str) -> None
     assert {p.name for p in out.iterdir()} >= expected
     assert not (out / "hon.png").exists()  # no diagnostics asked for
     assert (out / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    rows = _rows(out)
+    rows = metric_rows_without_wall_time(out)
     assert [r["step"] for r in rows] == ["512", "1024"]
     assert rows[-1]["oracle/queries_used"] == "0"
 
@@ -110,5 +103,5 @@ def test_the_main_job_is_iwre_and_says_where_its_results_are(
     assert f"run folder: {out}" in printed and "learning_curve.png" in printed
     config = json.loads((out / "config.json").read_text())["config"]
     assert (config["method"], config["budget_ratio"]) == ("iwre", 0.25)
-    used = int(_rows(out)[-1]["oracle/queries_used"])
+    used = int(metric_rows_without_wall_time(out)[-1]["oracle/queries_used"])
     assert f"queries used {used:,} of 256" in printed

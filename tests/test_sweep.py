@@ -4,7 +4,6 @@ and the Ray backend giving the local backend's numbers."""
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -20,7 +19,7 @@ from hoil.algorithms.registry import METHODS
 from hoil.cli import main
 from hoil.experiments.presets import PRESETS, SCALES, build_grid, preset_grid
 from hoil.experiments.sweep import SweepLock, run_sweep
-from hoil.testing import random_zoo_policy
+from hoil.testing import metric_rows_without_wall_time, random_zoo_policy
 
 CELLS = ("Hopper-v5/gail/b0.25/demos2/seed0", "Hopper-v5/gail/b0.25/demos2/seed1")
 
@@ -30,14 +29,6 @@ def _tiny(policy: str) -> list[str]:
             "--seeds", "0", "1", "--steps", "2048", "--segment-steps", "512",
             "--eval-episodes", "1", "--demos", "2", "--evolving", "2", "--n-envs", "2",
             "--expert", policy, "--pi1", policy]  # fmt: skip
-
-
-def _rows(run: Path) -> list[dict[str, str]]:
-    with open(run / "metrics.csv") as handle:
-        rows = list(csv.DictReader(handle))
-    for row in rows:
-        row.pop("time/wall_s")
-    return rows
 
 
 @pytest.fixture(scope="module")
@@ -171,9 +162,11 @@ def test_sweep_record(tiny) -> None:
     assert {"python", "torch", "hoil_revision"} <= set(record["versions"])
     assert record["command"] == " ".join(sys.argv)  # this process's command line (pytest's)
     for name in CELLS:
-        assert len(_rows(whole / name)) == 4
+        assert len(metric_rows_without_wall_time(whole / name)) == 4
         assert (whole / name / "done.json").exists() and (whole / name / "policy.zip").exists()
-    assert _rows(whole / CELLS[0]) != _rows(whole / CELLS[1])  # seeds differ
+    assert metric_rows_without_wall_time(whole / CELLS[0]) != metric_rows_without_wall_time(
+        whole / CELLS[1]
+    )  # seeds differ
 
 
 def test_kill_9_midway_then_rerun_skips_and_resumes(tiny, tmp_path: Path, capsys) -> None:
@@ -199,7 +192,9 @@ def test_kill_9_midway_then_rerun_skips_and_resumes(tiny, tmp_path: Path, capsys
     assert after == before  # not re-run
     assert "resuming after segment" in (second / "log.txt").read_text()
     for name in CELLS:
-        assert _rows(out / name) == _rows(whole / name)  # nothing lost or duplicated
+        assert metric_rows_without_wall_time(out / name) == metric_rows_without_wall_time(
+            whole / name
+        )  # nothing lost or duplicated
 
 
 def test_a_second_sweep_on_a_locked_folder_is_refused(tiny, tmp_path: Path, capsys) -> None:
@@ -235,4 +230,6 @@ def test_ray_backend_gives_the_local_numbers(tiny, tmp_path: Path) -> None:
         ray.shutdown()
     assert sorted(outcome.finished) == list(CELLS) and not outcome.failed
     for name in CELLS:
-        assert _rows(tmp_path / "ray" / name) == _rows(whole / name)
+        assert metric_rows_without_wall_time(
+            tmp_path / "ray" / name
+        ) == metric_rows_without_wall_time(whole / name)
