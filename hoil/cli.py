@@ -9,7 +9,7 @@
     hoil zoo export ENV --run DIR [--run DIR ...]           pick expert/pi_1/paper, write cards
     hoil zoo list                                           the shipped policies' cards
     hoil data make ENV [--seed 0] [--demos 20] [--evolving 20] [--cache DIR] [--force]
-    hoil train [--env Hopper] [--method gail] [--budget-ratio 0.25] [--steps N] [--seed 0]
+    hoil train [--env Hopper] [--method iwre] [--budget-ratio 0.25] [--steps N] [--seed 0]
     hoil sweep [--preset budget-study] [--scale smoke] [--config FILE] [--seeds 0 1] ...
     hoil report SWEEP_DIR [--out DIR]     figures, report.md, IQM table (rliable)
 
