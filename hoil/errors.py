@@ -31,3 +31,7 @@ class UnknownSampleError(HoilError, KeyError):
 
     def __str__(self) -> str:  # KeyError quotes its message; keep it one plain line
         return str(self.args[0]) if self.args else "unknown sample"
+
+
+class OracleStateError(HoilError):
+    """An oracle checkpoint is unreadable or inconsistent, or a restore would roll one back."""

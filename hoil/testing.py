@@ -18,6 +18,7 @@ milliseconds, so that data tests need neither training nor the shipped zoo.
 from __future__ import annotations
 
 import csv
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -193,6 +194,48 @@ def metric_rows_without_wall_time(run: Path) -> list[dict[str, str]]:
     for row in rows:
         row.pop("time/wall_s")
     return rows
+
+
+# ------------------------------------------- probes for caller code in sub-envs
+# A test of the learner's env passes these where the env could hand a caller's
+# object to a sub-env (in the worker process of a SubprocVecEnv). Each leaves
+# the file CALLER_CODE_MARKER if any of its code runs: at a class check, or
+# when unpickled. (Module-level, so that a worker can unpickle them.)
+
+CALLER_CODE_MARKER = Path(tempfile.gettempdir()) / "hoil-testing-caller-code-ran"
+
+
+def mark_caller_code_ran() -> float:
+    """Create :data:`CALLER_CODE_MARKER`; returns 0.0 (a usable action)."""
+    CALLER_CODE_MARKER.touch()
+    return 0.0
+
+
+class _MarkingMeta(type):
+    def __instancecheck__(cls, obj: Any) -> bool:
+        mark_caller_code_ran()
+        return False
+
+    def __subclasscheck__(cls, sub: Any) -> bool:
+        mark_caller_code_ran()
+        return False
+
+
+class MarkingWrapper(metaclass=_MarkingMeta):
+    """A "wrapper class" whose ``isinstance``/``issubclass`` checks leave the marker."""
+
+
+class MarkOnUnpickle:
+    """An object that leaves the marker when unpickled (and becomes 0.0 there)."""
+
+    def __float__(self) -> float:
+        return 0.0
+
+    def __int__(self) -> int:
+        return 0
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (mark_caller_code_ran, ())
 
 
 def register_testing_envs() -> None:

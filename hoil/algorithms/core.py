@@ -31,7 +31,7 @@ from hoil.algorithms.rollout import HiddenRewardVecEnv, RelabelingRolloutBuffer,
 from hoil.data.containers import Demonstrations, EvolvingData
 from hoil.envs import make_two_view_vec_env
 from hoil.errors import HoilError
-from hoil.oracle import Budget, QueryOracle
+from hoil.oracle import Budget, OracleAccess, QueryOracle
 from hoil.splits import Split, load_split
 
 
@@ -72,7 +72,8 @@ class LearnerContext:
     """The expert's (o_E, a): for methods that train D_w1."""
     evolving: EvolvingData
     """pi_1's paired (o_E, o_L, a)."""
-    oracle: QueryOracle
+    oracle: OracleAccess
+    """Query access only: reveal under the budget, read the counts."""
     action_space: spaces.Space
     learner_obs_dim: int
     normalize_learner_obs: Any
@@ -144,8 +145,13 @@ def build_learner(
     ppo: PPOConfig,
     seed: int,
     device: str = "cpu",
+    oracle: QueryOracle | None = None,
 ) -> tuple[Any, LearnerContext]:
-    """PPO over the two-view env with ``method``'s hook; returns ``(model, context)``."""
+    """PPO over the two-view env with ``method``'s hook; returns ``(model, context)``.
+
+    ``oracle`` is the run's oracle (a new one of ``budget`` if ``None``); the
+    caller keeps it (for checkpoints), the method gets only ``oracle.access``.
+    """
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -154,7 +160,10 @@ def build_learner(
         raise HoilError(
             f"datasets of {demonstrations.split}/{evolving.split} cannot train on {split.name}"
         )
-    oracle = QueryOracle(budget)
+    if oracle is None:
+        oracle = QueryOracle(budget)
+    elif oracle.budget != budget:
+        raise HoilError(f"the oracle's budget {oracle.budget} is not the run's {budget}")
     two_view = make_two_view_vec_env(split, ppo.n_envs, oracle, seed=seed)
     hidden = HiddenRewardVecEnv(two_view)
     norm_obs = ppo.normalize_observations
@@ -167,7 +176,7 @@ def build_learner(
         split=split,
         demonstrations=demonstrations,
         evolving=evolving,
-        oracle=oracle,
+        oracle=oracle.access,
         action_space=two_view.action_space,
         learner_obs_dim=int(np.prod(two_view.observation_space.shape)),
         normalize_learner_obs=venv.normalize_obs,

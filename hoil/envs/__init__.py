@@ -3,6 +3,7 @@
 from hoil.envs.registration import register_envs, view_env_id
 from hoil.envs.two_view import TwoViewVecEnv, make_two_view_vec_env, paired_env_factory
 from hoil.envs.views import (
+    DEFAULT_INFO_KEYS,
     AtariPairedViews,
     IndexPairedViews,
     SingleView,
@@ -13,6 +14,7 @@ from hoil.envs.views import (
 register_envs()
 
 __all__ = [
+    "DEFAULT_INFO_KEYS",
     "AtariPairedViews",
     "IndexPairedViews",
     "SingleView",

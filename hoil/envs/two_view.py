@@ -31,6 +31,7 @@ Example::
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
@@ -41,13 +42,10 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from hoil.envs.views import EXPERT, LEARNER, make_paired_env
+from hoil.envs.views import DEFAULT_INFO_KEYS, EXPERT, LEARNER, make_paired_env
 from hoil.errors import HoilError
-from hoil.oracle import QueryOracle
+from hoil.oracle import OracleAccess, QueryOracle
 from hoil.splits import Split, load_split
-
-#: Info keys that reach the learner. Everything else a sub-env reports is dropped.
-DEFAULT_INFO_KEYS = frozenset({"episode", "TimeLimit.truncated", "terminal_observation"})
 
 #: Sub-env attributes the learner may read with ``get_attr``: none holds an observation.
 READABLE_ATTRIBUTES = frozenset({"render_mode", "spec", "metadata", "action_space"})
@@ -68,10 +66,17 @@ class TwoViewVecEnv(VecEnv):
         venv: a VecEnv whose observation space is ``Dict(expert=..., learner=...)``.
         oracle: receives every expert view and counts every env step.
         info_keys: info keys passed through to the learner (see module docstring).
+        probe: makes one sub-env like those of ``venv``, in this process, so that
+            :meth:`env_is_wrapped` can answer for a ``SubprocVecEnv`` (whose
+            sub-envs it cannot inspect) without sending caller code to them.
     """
 
     def __init__(
-        self, venv: VecEnv, oracle: QueryOracle, info_keys: Iterable[str] = DEFAULT_INFO_KEYS
+        self,
+        venv: VecEnv,
+        oracle: QueryOracle,
+        info_keys: Iterable[str] = DEFAULT_INFO_KEYS,
+        probe: Callable[[], gym.Env] | None = None,
     ) -> None:
         space = venv.observation_space
         if not isinstance(space, spaces.Dict) or set(space.spaces) != {EXPERT, LEARNER}:
@@ -85,20 +90,28 @@ class TwoViewVecEnv(VecEnv):
         self.expert_observation_space = space[EXPERT]
         super().__init__(venv.num_envs, space[LEARNER], venv.action_space)
         self.obs_keys = np.full(self.num_envs, -1, dtype=np.int64)
+        self._probe = probe
+        self._wrapper_chains: list[tuple[type, ...]] | None = None
 
     @property
-    def oracle(self) -> QueryOracle:
-        """The query oracle: the learner's only access to expert views."""
-        return self._oracle
+    def oracle(self) -> OracleAccess:
+        """The learner's access to the oracle: reveal under the budget, read the counts."""
+        return self._oracle.access
 
     # ------------------------------------------------------------ stepping
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Seeds for the sub-envs' next reset (``seed + i`` for sub-env ``i``)."""
+        if seed is not None:
+            try:
+                seed = operator.index(seed)  # a plain int: no caller object reaches a sub-env
+            except TypeError:
+                raise HoilError(f"seed must be an integer or None, got {seed!r}") from None
         return self._paired.seed(seed)
 
     def set_options(self, options: list[dict] | dict | None = None) -> None:
-        self._paired.set_options(options)
+        """Reset options for the sub-envs: plain data only (see :func:`_plain_data`)."""
+        self._paired.set_options(_plain_data(options, "reset options"))
 
     def reset(self) -> np.ndarray:
         obs = self._paired.reset()
@@ -107,6 +120,14 @@ class TwoViewVecEnv(VecEnv):
         return obs[LEARNER]
 
     def step_async(self, actions: np.ndarray) -> None:
+        # A plain numeric array: an object array or an ndarray subclass would be
+        # pickled into the sub-env processes with caller code attached.
+        actions = np.asarray(actions)
+        if actions.dtype.kind not in "biuf":
+            try:
+                actions = actions.astype(self.action_space.dtype)
+            except (TypeError, ValueError):
+                raise HoilError(f"actions must be numeric, got dtype {actions.dtype}") from None
         self._paired.step_async(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -156,10 +177,71 @@ class TwoViewVecEnv(VecEnv):
         )
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return self._paired.env_is_wrapped(wrapper_class, indices)
+        """Whether sub-envs are wrapped in ``wrapper_class``, answered in this process.
+
+        The sub-envs are never shown ``wrapper_class``: an ``isinstance`` there
+        would run the caller's ``__instancecheck__`` next to the live simulator.
+        Each sub-env's wrapper classes are listed once (from the sub-envs of a
+        ``DummyVecEnv``, or from a probe env built here) and the answer is
+        whether ``wrapper_class`` is one of them or a base class of one, by
+        identity along their MROs: no caller code runs.
+        """
+        if not isinstance(wrapper_class, type):
+            raise HoilError(f"env_is_wrapped needs a class, got {wrapper_class!r}")
+        chains = self._chains()
+        return [
+            any(base is wrapper_class for cls in chains[i] for base in cls.__mro__)
+            for i in self._get_indices(indices)
+        ]
+
+    def _chains(self) -> list[tuple[type, ...]]:
+        """The classes of each sub-env's layers, outermost first (computed once)."""
+        if self._wrapper_chains is None:
+            if isinstance(self._paired, DummyVecEnv):
+                self._wrapper_chains = [_layer_classes(env) for env in self._paired.envs]
+            elif self._probe is not None:
+                probe = self._probe()
+                try:
+                    self._wrapper_chains = [_layer_classes(probe)] * self.num_envs
+                finally:
+                    probe.close()
+            else:
+                raise HoilError(
+                    "env_is_wrapped: this learner's env was built without a probe env "
+                    "(use make_two_view_vec_env)"
+                )
+        return self._wrapper_chains
 
     def get_images(self) -> list[np.ndarray | None]:
         raise HoilError("the learner's env does not render: frames are the expert's view")
+
+
+def _layer_classes(env: gym.Env) -> tuple[type, ...]:
+    """``type`` of every layer of a wrapped env, outermost first."""
+    layers = [type(env)]
+    while isinstance(env, gym.Wrapper):
+        env = env.env
+        layers.append(type(env))
+    return tuple(layers)
+
+
+_PLAIN_SCALARS = (str, int, float, bool, type(None))
+
+
+def _plain_data(value: Any, what: str) -> Any:
+    """``value`` if it is plain data (dicts with str keys, lists, str, numbers, None).
+
+    Anything else is refused: whatever crosses into a ``SubprocVecEnv`` worker is
+    unpickled there, and a caller's object could run code beside the simulator.
+    """
+    kind = type(value)
+    if kind in _PLAIN_SCALARS:
+        return value
+    if kind is list or kind is tuple:
+        return [_plain_data(item, what) for item in value]
+    if kind is dict and all(type(key) is str for key in value):
+        return {key: _plain_data(item, what) for key, item in value.items()}
+    raise HoilError(f"{what} must be plain data (dict, list, str, number, None), got {kind}")
 
 
 def paired_env_factory(
@@ -202,4 +284,4 @@ def make_two_view_vec_env(
     venv: VecEnv = SubprocVecEnv(thunks) if subprocess else DummyVecEnv(thunks)
     if seed is not None:
         venv.seed(seed)
-    return TwoViewVecEnv(venv, oracle)
+    return TwoViewVecEnv(venv, oracle, probe=paired_env_factory(split, None, 0, **kwargs))

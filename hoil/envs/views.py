@@ -5,7 +5,10 @@
   evolving data (both views) and feeds :class:`~hoil.envs.TwoViewVecEnv`,
   which hides the expert half behind the oracle.
 - :func:`make_view_env` builds a *single-view* env (``view="expert"`` for experts
-  and demonstrations, ``view="learner"`` for evaluating a learner).
+  and demonstrations, ``view="learner"`` for evaluating a learner). It reports
+  only the info keys of :data:`DEFAULT_INFO_KEYS`: the underlying env's own infos
+  (MuJoCo's reward terms and positions, ALE's lives and frame counters) can carry
+  features of the other view, or of neither.
 
 Example::
 
@@ -17,7 +20,8 @@ Example::
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from collections.abc import Iterable
+from typing import Any, Literal, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -28,6 +32,16 @@ from hoil.splits import AtariSplit, IndexSplit, Split, load_split
 
 View = Literal["expert", "learner", "paired"]
 EXPERT, LEARNER, STATE = "expert", "learner", "state"
+
+#: Info keys that reach the user of one view: the single-view envs and the
+#: learner's :class:`~hoil.envs.TwoViewVecEnv` (one allow-list for both). None is
+#: a key of the underlying env, so a view env's own infos are empty: these are
+#: the bookkeeping keys that wrappers *around* it add (``"episode"``: SB3's
+#: ``Monitor``, Gymnasium's ``RecordEpisodeStatistics``; ``"TimeLimit.truncated"``
+#: and ``"terminal_observation"``: SB3's VecEnvs; TwoViewVecEnv rewrites the
+#: latter to the learner view). Everything else is dropped, ALE's ``"lives"``
+#: included (a game's lives counter is in its RAM, O_L, for a learner that wants it).
+DEFAULT_INFO_KEYS = frozenset({"episode", "TimeLimit.truncated", "terminal_observation"})
 
 
 def check_gymnasium_version() -> None:
@@ -97,17 +111,37 @@ class AtariPairedViews(gym.ObservationWrapper):
 
 
 class SingleView(gym.ObservationWrapper):
-    """Keep one view of a paired env (``"expert"`` or ``"learner"``)."""
+    """Keep one view of a paired env (``"expert"`` or ``"learner"``), in the
+    observations and in the infos.
 
-    def __init__(self, env: gym.Env, view: str) -> None:
+    Infos keep only ``info_keys`` (in ``reset`` and ``step``), for either view: the
+    expert view's id makes demonstrations, which must hold O_E only, in libraries
+    that store infos with the trajectories.
+    """
+
+    def __init__(
+        self, env: gym.Env, view: str, info_keys: Iterable[str] = DEFAULT_INFO_KEYS
+    ) -> None:
         super().__init__(env)
         if view not in (EXPERT, LEARNER):
             raise HoilError(f"view must be 'expert' or 'learner', got {view!r}")
         self.view = view
+        self.info_keys = frozenset(info_keys)
         self.observation_space = env.observation_space[view]  # type: ignore[index]
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         return observation[self.view]
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = super().reset(**kwargs)
+        return obs, self._clean(info)
+
+    def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = super().step(action)
+        return obs, reward, terminated, truncated, self._clean(info)
+
+    def _clean(self, info: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in info.items() if k in self.info_keys}
 
 
 def _make_atari_base(split: AtariSplit, **kwargs: Any) -> gym.Env:
@@ -166,6 +200,10 @@ def make_paired_env(
 
 
 def make_view_env(split: str | Split, view: View = "learner", **kwargs: Any) -> gym.Env:
-    """One view of ``split``'s env: ``"expert"``, ``"learner"`` or ``"paired"`` (both)."""
+    """One view of ``split``'s env: ``"expert"``, ``"learner"`` or ``"paired"`` (both).
+
+    A single view reports only :data:`DEFAULT_INFO_KEYS` (see :class:`SingleView`);
+    the paired env, which holds both views anyway, keeps the env's infos.
+    """
     env = make_paired_env(split, **kwargs)
     return env if view == "paired" else SingleView(env, view)
