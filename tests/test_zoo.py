@@ -134,16 +134,56 @@ def test_zoo_list_shows_every_card(capsys: pytest.CaptureFixture) -> None:
         assert name in out
 
 
+REPLAYED = 3
+"""Card episodes each shipped policy replays in the test."""
+
+
+def card_agreement(measured: np.ndarray, recorded: dict) -> tuple[float, float]:
+    """(|difference of means|, allowed): the replayed mean against the card's 50-episode mean.
+
+    A replay is exact only on the machine that wrote the card (same CPU, same
+    thread count): elsewhere floating point differs and the envs amplify it
+    (Humanoid's first two expert episodes gave 459 and 577 on one machine, 441
+    and 663 on another). So the test asks what holds on every machine: the
+    replayed episodes are draws from the policy's return distribution, whose
+    mean the card measured, within 5 standard errors of the difference (plus
+    0.1% of the return for policies whose returns hardly vary). A broken policy,
+    normaliser or env misses by far more (a Hopper expert that falls scores
+    hundreds against 3439 +- 7).
+    """
+    n, std = len(measured), recorded["return_std"]
+    allowed = 5 * std * (1 / n + 1 / len(recorded["returns"])) ** 0.5
+    allowed += 1e-3 * abs(recorded["return_mean"]) + 1e-6
+    return abs(float(np.mean(measured)) - recorded["return_mean"]), allowed
+
+
 @pytest.mark.parametrize("split_name", SHIPPED)
 def test_shipped_cards_re_measure(split_name: str) -> None:
-    """Each shipped policy re-plays the first episodes of its card to the same return."""
+    """Each shipped policy, replayed on the card's first episode seeds, returns what its
+    card says, within the card's own spread (see :func:`card_agreement`)."""
     card = read_card(split_name)
     for role in (*ROLES, "random"):
         if role not in card["policies"]:
             continue
-        recorded = card["policies"][role]["returns"][:2]
-        measured = remeasure(split_name, role, 2)
-        np.testing.assert_allclose(measured, recorded, rtol=1e-5, atol=1e-6, err_msg=role)
+        recorded = card["policies"][role]
+        assert len(recorded["returns"]) == card["episodes"] >= 50
+        measured = remeasure(split_name, role, REPLAYED)
+        difference, allowed = card_agreement(measured, recorded)
+        assert difference <= allowed, (
+            f"{role}: replayed mean {np.mean(measured):.1f} ({measured.round(1).tolist()}) is "
+            f"{difference:.1f} from the card's {recorded['return_mean']:.1f} "
+            f"+- {recorded['return_std']:.1f} (allowed {allowed:.1f})"
+        )
+
+
+def test_card_agreement_refuses_a_policy_that_is_not_the_cards() -> None:
+    """The tolerance means something: another policy's returns fail against each card."""
+    card = read_card("Hopper-v5")["policies"]
+    expert, pi1, random = card["expert"], card["pi1"], card["random"]
+    assert card_agreement(np.array(expert["returns"][:REPLAYED]), expert)[0] < 1
+    for measured, recorded in ((pi1, expert), (expert, pi1), (random, pi1), (pi1, random)):
+        difference, allowed = card_agreement(np.array(measured["returns"][:REPLAYED]), recorded)
+        assert difference > allowed
 
 
 @pytest.mark.parametrize("split_name", SHIPPED)
