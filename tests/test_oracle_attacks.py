@@ -50,7 +50,10 @@ def test_the_learners_handles_can_only_reveal_and_count():
             handle.anything = 1  # type: ignore[attr-defined]
         with pytest.raises(TypeError):
             __import__("copy").deepcopy(handle)
-    assert env.oracle.reveal(env.obs_keys[:1]).shape == (1, 2)
+    revealed = env.oracle.reveal(env.obs_keys[:1])
+    original = revealed.copy()
+    revealed[:] = -1  # the caller's copy: the oracle's views stay as they were
+    np.testing.assert_array_equal(env.oracle.reveal(env.obs_keys[:1]), original)
     assert oracle.used == 1 and env.oracle.remaining == 0
 
 
@@ -235,6 +238,30 @@ def test_budget_text_is_parsed_strictly(text):
 def test_cap_text_is_parsed_strictly(cap):
     with pytest.raises(BudgetError, match="max_queries"):
         Budget.parse("0.1", cap)
+
+
+@pytest.mark.parametrize(
+    ("suffix", "text"),
+    [
+        (".json", '{"budget_ratios": [1e309]}'),
+        (".json", '{"budget_ratios": [Infinity]}'),
+        (".json", '{"budget_ratios": [NaN]}'),
+        (".toml", "budget_ratios = [1e309]"),
+        (".json", '{"seeds": ["1_0"]}'),
+    ],
+)
+def test_a_sweep_config_cannot_spell_unlimited_by_overflow(tmp_path, suffix, text):
+    """JSON reads 1e309 as inf and Python's int() reads "1_0" as 10: a config file is
+    parsed strictly, so neither turns a finite budget into an unlimited one."""
+    from hoil.experiments.grid import SweepGrid
+
+    path = tmp_path / f"grid{suffix}"
+    path.write_text(text)
+    with pytest.raises(HoilError) as err:
+        SweepGrid.from_file(path)
+    assert "\n" not in str(err.value)
+    path.write_text('{"budget_ratios": ["inf", 0.25]}' if suffix == ".json" else "seeds = [1]")
+    SweepGrid.from_file(path)  # what a config should say is still accepted
 
 
 def test_numpy_numbers_are_budgets():

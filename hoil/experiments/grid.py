@@ -13,9 +13,9 @@ file with the field names below as keys, and from flags, applied in that order.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
+import re
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -92,7 +92,10 @@ class SweepGrid:
         except OSError as err:
             raise HoilError(f"{path}: cannot read the sweep config ({err.strerror})") from None
         try:
-            raw = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
+            if path.suffix == ".toml":
+                raw = tomllib.loads(text, parse_float=_finite_float)
+            else:
+                raw = json.loads(text, parse_float=_finite_float, parse_constant=_no_constant)
         except (ValueError, tomllib.TOMLDecodeError) as err:
             raise HoilError(
                 f"{path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})"
@@ -214,6 +217,18 @@ def _budget(value: Any, where: str) -> float:
         raise HoilError(f"{where}: {err}") from None
 
 
+def _finite_float(text: str) -> float:
+    """A config file's number, refused where a float cannot hold it (``1e309`` is not ``inf``)."""
+    value = float(text)
+    if math.isinf(value):
+        raise ValueError(f"number {text} is too large for a float (write 'inf' if you mean it)")
+    return value
+
+
+def _no_constant(text: str) -> float:
+    raise ValueError(f"{text} is not a number a config may hold (write 'inf' as a string)")
+
+
 def _positive(value: Any, where: str) -> int:
     return _integer(value, where, 1, "positive")
 
@@ -225,9 +240,8 @@ def _seed(value: Any, where: str) -> int:
 def _integer(value: Any, where: str, minimum: int, what: str) -> int:
     if isinstance(value, float) and value.is_integer():
         value = int(value)  # 4e7 in a config file
-    if isinstance(value, str):
-        with contextlib.suppress(ValueError):
-            value = int(value)
+    if isinstance(value, str) and re.fullmatch(r"[+-]?[0-9]+", value.strip()):
+        value = int(value)  # digits only: int() would also take "1_0"
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise HoilError(f"{where}: expected a {what} integer, got {value!r}")
     return value
