@@ -125,7 +125,9 @@ class Budget:
                 if math.isinf(value):
                     raise BudgetError(f"budget ratio {ratio} is too large; use 'inf' for unlimited")
             else:
-                raise BudgetError(f"budget ratio must be a decimal number or 'inf', got {ratio!r}")
+                raise BudgetError(
+                    f"budget ratio must be a number (a decimal or 'inf'), got {ratio!r}"
+                )
         cap: Any = max_queries
         if isinstance(max_queries, str):
             if not _COUNT.fullmatch(max_queries.strip()):
