@@ -405,7 +405,9 @@ class QueryOracle:
                 "slot_revealed": self._slot_revealed.copy(),
             }
             if self._views is not None:
-                state["views"] = self._views.copy()
+                # Only the slots that hold a view: keys fill slots 0, 1, 2, ... in
+                # order, so a run shorter than the retention saves just its part.
+                state["views"] = self._views[: min(self._next_key, self.retention)].copy()
             return state
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
@@ -514,10 +516,14 @@ def _checked_state(
         or slot_key.dtype != np.int64
         or slot_revealed.shape != (retention,)
         or slot_revealed.dtype != np.bool_
-        or views.shape[:1] != (retention,)
+        or views.shape[:1] != (min(next_key, retention),)
         or not (np.issubdtype(views.dtype, np.number) or views.dtype == np.bool_)
     ):
         raise OracleStateError("oracle state is inconsistent (retention and buffers differ)")
+    if views.shape[0] < retention:  # saved compact (see state_dict): back to the full ring
+        full = np.zeros((retention, *views.shape[1:]), dtype=views.dtype)
+        full[: views.shape[0]] = views
+        views = full
     held = slot_key >= 0
     slots = np.arange(retention)
     expected_low = next_key - retention
