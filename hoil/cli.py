@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -36,21 +38,32 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"hoil: error: {message} (see '{self.prog} --help')\n")
 
 
-def _int_at_least(minimum: int, what: str):
+def _int_at_least(minimum: int, what: str, maximum: int | None = None, why: str = ""):
     def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}") from None
+        if not re.fullmatch(r"[+-]?[0-9]+", text.strip()):  # int() would take "1_0"
+            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}")
+        value = int(text)
         if value < minimum:
             raise argparse.ArgumentTypeError(f"expected a {what} integer, got {value}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"expected at most {maximum:,}{why}, got {value:,}")
         return value
 
     return parse
 
 
+def _name(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a name or a path, got {text!r}")
+    return text
+
+
 _positive_int = _int_at_least(1, "positive")
-_seed = _int_at_least(0, "non-negative")
+_seed = _int_at_least(0, "non-negative", 2**32 - 1, " (the seeds numpy takes)")
+_threads = _int_at_least(
+    1, "positive", 4 * (os.cpu_count() or 1), " (4 per CPU core of this machine)"
+)
+_reps = _int_at_least(1, "positive", 1_000_000)  # 10^8 resamples take minutes
 
 
 # ------------------------------------------------------------------ splits
@@ -211,24 +224,28 @@ def _cmd_zoo_list(args: argparse.Namespace) -> None:
 
 
 def _cmd_data_make(args: argparse.Namespace) -> None:
-    from hoil.data.datasets import DatasetSpec, make_dataset, open_dataset
+    from hoil.data.datasets import DatasetSpec, make_dataset, open_dataset, resolve_policy
     from hoil.splits import load_split
 
     split = load_split(args.env)
-    for kind, n, policy in (
-        ("demos", args.demos, args.expert),
-        ("evolving", args.evolving, args.pi1),
-    ):
-        if n == 0:
-            continue
-        spec = DatasetSpec(split.name, kind, n, args.seed, policy, args.max_episode_steps)
+    wanted = (("demos", args.demos, args.expert), ("evolving", args.evolving, args.pi1))
+    specs = [
+        DatasetSpec(split.name, kind, n, args.seed, policy, args.max_episode_steps)
+        for kind, n, policy in wanted
+        if n > 0
+    ]
+    if not specs:
+        raise HoilError("nothing to make: --demos and --evolving are both 0")
+    for spec in specs:  # every policy checked before any dataset is written
+        resolve_policy(split, spec.policy)
+    for spec in specs:
         folder = spec.folder(args.cache)
         if args.force or not folder.exists():
             make_dataset(spec, args.cache)
         _, manifest, _ = open_dataset(spec, args.cache, generate=False)
         returns = manifest["returns"]
         print(
-            f"{folder}: {kind}, {len(returns)} episodes, {manifest['steps']} steps, "
+            f"{folder}: {spec.kind}, {len(returns)} episodes, {manifest['steps']} steps, "
             f"return {sum(returns) / len(returns):.1f} (policy {manifest['policy']['description']})"
         )
 
@@ -240,16 +257,19 @@ def _cmd_train(args: argparse.Namespace) -> None:
     import torch
 
     from hoil.algorithms.core import PPOConfig
+    from hoil.algorithms.registry import validate_method_options
     from hoil.experiments.run import Run, RunConfig
     from hoil.oracle import Budget
     from hoil.paths import cache_dir
 
+    options = _options(args.option)
+    validate_method_options(args.method, options)
     budget = Budget.parse(args.budget_ratio, args.max_queries)
     torch.set_num_threads(args.threads)
     config = RunConfig(
         env=args.env,
         method=args.method,
-        method_options=_options(args.option),
+        method_options=options,
         budget_ratio=budget.ratio,
         max_queries=budget.max_queries,
         steps=args.steps,
@@ -289,6 +309,7 @@ _GRID_VALUES = ("steps", "atari_steps", "evolving", "segment_steps", "eval_episo
 
 
 def _cmd_sweep(args: argparse.Namespace) -> None:
+    from hoil.algorithms.registry import validate_method_options
     from hoil.experiments.presets import build_grid
     from hoil.experiments.sweep import run_sweep
     from hoil.paths import cache_dir
@@ -302,6 +323,11 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     grid, label = build_grid(args.preset, args.scale, args.config, overrides)
+    for method, options in grid.method_options.items():  # also those of methods not run
+        try:
+            validate_method_options(method, options)
+        except HoilError as err:
+            raise HoilError(f"method_options: {err}") from None
     out = args.out or cache_dir() / "sweeps" / label
     if args.dry_run:
         cells = grid.cells()
@@ -333,21 +359,34 @@ def _cmd_report(args: argparse.Namespace) -> None:
 
 
 def _options(pairs: list[str]) -> dict[str, Any]:
-    """``["weighting.pretrain_steps=50", ...]`` -> nested dict (values as JSON, else text)."""
+    """``["weighting.pretrain_steps=50", ...]`` -> nested dict (values as JSON, else text).
+
+    A key given twice, or both as a value and as a group (``update_every=1`` and
+    ``update_every.x=2``), is an error; the values' types and ranges are the
+    method's to check (:func:`~hoil.algorithms.registry.validate_method_options`)."""
     options: dict[str, Any] = {}
     for pair in pairs:
         key, sep, text = pair.partition("=")
-        if not sep or not key:
-            raise HoilError(f"--option expects KEY=VALUE, got {pair!r}")
+        parts = key.split(".")
+        if not sep or not all(part.strip() for part in parts):
+            raise HoilError(f"--option expects KEY=VALUE (KEY like a.b), got {pair!r}")
         try:
             value = json.loads(text)
         except ValueError:
             value = text
         node = options
-        *parents, leaf = key.split(".")
-        for part in parents:
+        for depth, part in enumerate(parts[:-1]):
             node = node.setdefault(part, {})
-        node[leaf] = value
+            if not isinstance(node, dict):
+                raise HoilError(
+                    f"--option {pair!r}: {'.'.join(parts[: depth + 1])} was given a value, "
+                    "so it has no sub-options"
+                )
+        if isinstance(node.get(parts[-1]), dict):
+            raise HoilError(f"--option {pair!r}: {key} already has sub-options ({key}.KEY=...)")
+        if parts[-1] in node:
+            raise HoilError(f"--option {key} given twice (the second: {pair!r})")
+        node[parts[-1]] = value
     return options
 
 
@@ -429,7 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
     zoo_train.add_argument("--seed", type=_seed, default=0)
     zoo_train.add_argument("--steps", type=_positive_int, help="total env steps (default: recipe)")
     zoo_train.add_argument("--out", type=Path, help="run folder (default: the cache's zoo/runs)")
-    zoo_train.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
+    zoo_train.add_argument("--threads", type=_threads, default=1, help="torch threads")
     zoo_train.set_defaults(func=_cmd_zoo_train)
     zoo_export = zoo_commands.add_parser(
         "export", help="choose expert, pi_1 and paper-strength checkpoints; measure; write cards"
@@ -463,8 +502,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=_seed, default=0)
     train.add_argument("--demos", type=_positive_int, default=20)
     train.add_argument("--evolving", type=_positive_int, default=20)
-    train.add_argument("--expert", default="expert", help="expert, paper or a policy .npz")
-    train.add_argument("--pi1", default="pi1", help="pi1, mixture:DELTA or a policy .npz")
+    train.add_argument("--expert", type=_name, default="expert",
+                       help="expert, paper or a policy .npz")  # fmt: skip
+    train.add_argument("--pi1", type=_name, default="pi1",
+                       help="pi1, mixture:DELTA or a policy .npz")  # fmt: skip
     train.add_argument("--segment-steps", type=_positive_int, default=50_000,
                        help="env steps between evaluation + checkpoint")  # fmt: skip
     train.add_argument("--eval-episodes", type=_positive_int, default=10)
@@ -474,7 +515,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="log IWRE's H/O/N curves (privileged, evaluation only; never charged)",
     )
     train.add_argument("--n-envs", type=_positive_int, default=8)
-    train.add_argument("--threads", type=_positive_int, default=1, help="torch threads")
+    train.add_argument("--threads", type=_threads, default=1, help="torch threads")
     train.add_argument("--device", default="cpu", choices=["auto", "cpu", "cuda"])
     train.add_argument("--out", type=Path, help="run folder (default: the cache's runs/)")
     train.add_argument("--resume", action="store_true", help="continue the run in --out")
@@ -530,7 +571,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("sweep_dir", type=Path, help="a sweep folder (or any folder of runs)")
     report.add_argument("--out", type=Path, help="folder for the report (default: sweep_dir)")
-    report.add_argument("--reps", type=_positive_int, default=10_000,
+    report.add_argument("--reps", type=_reps, default=10_000,
                         help="bootstrap resamples of the confidence intervals")  # fmt: skip
     report.set_defaults(func=_cmd_report)
 
@@ -555,8 +596,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=20,
         help="pi_1 trajectories (both views and actions)",
     )
-    make.add_argument("--expert", default="expert", help="expert, paper or a policy .npz")
-    make.add_argument("--pi1", default="pi1", help="pi1, mixture:DELTA or a policy .npz")
+    make.add_argument("--expert", type=_name, default="expert",
+                      help="expert, paper or a policy .npz")  # fmt: skip
+    make.add_argument("--pi1", type=_name, default="pi1",
+                      help="pi1, mixture:DELTA or a policy .npz")  # fmt: skip
     make.add_argument("--max-episode-steps", type=_positive_int, default=None)
     make.add_argument(
         "--cache",

@@ -35,3 +35,7 @@ class UnknownSampleError(HoilError, KeyError):
 
 class OracleStateError(HoilError):
     """An oracle checkpoint is unreadable or inconsistent, or a restore would roll one back."""
+
+
+class OptionError(HoilError, ValueError):
+    """A method option is unknown, of the wrong type, or out of its range."""

@@ -19,6 +19,7 @@ import torch
 
 from hoil.algorithms.core import LearnerContext
 from hoil.algorithms.iw import IW, IWConfig
+from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.rollout import RolloutBatch
 
 
@@ -79,6 +80,10 @@ class BCConfig(IWConfig):
     learning_rate: float = 3e-4
     weighted: bool = True
     """alpha-weighted (the paper's BC); ``False``: plain BC of pi_1."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_option_ranges(self, counts=("steps", "batch_size"), positive=("learning_rate",))
 
 
 class BC(IW):

@@ -16,6 +16,7 @@ import torch
 from torch import nn
 
 from hoil.algorithms.nets import ObsActDiscriminator, batched_logits
+from hoil.algorithms.options import check_option_ranges
 
 
 class Samples(NamedTuple):
@@ -43,6 +44,11 @@ class DiscriminatorConfig:
     epochs: int = 5
     """Passes over the negatives per update (one pass over a rollout is too few:
     GAIL on the point-target test task stalls with 1 and learns with 10)."""
+
+    def __post_init__(self) -> None:
+        check_option_ranges(
+            self, counts=("batch_size", "epochs"), positive=("learning_rate",), layers=("hidden",)
+        )
 
 
 class DiscriminatorTrainer:

@@ -21,6 +21,7 @@ import torch
 from hoil.algorithms.core import LearnerContext, Method, learned_reward
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator
+from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.errors import HoilError
 
@@ -30,6 +31,9 @@ class GAILConfig:
     discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
     update_every: int = 3
     """Rollouts per D_w2 update (3 = the paper's 3 : 1)."""
+
+    def __post_init__(self) -> None:
+        check_option_ranges(self, counts=("update_every",))
 
 
 class GAIL(Method):

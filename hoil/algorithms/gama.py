@@ -39,6 +39,7 @@ from hoil.algorithms.nets import (
     mlp,
     view_encoder,
 )
+from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.paired import PairedViewConfig, PairedViewMethod
 
 bce = nn.functional.binary_cross_entropy_with_logits
@@ -54,6 +55,15 @@ class GAMAConfig(PairedViewConfig):
     adversarial_weight: float = 0.1
     """Weight of the map's adversarial loss beside its paired loss (1)."""
     learning_rate: float = 3e-4
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_option_ranges(
+            self,
+            counts=("image_features",),
+            non_negative=("adversarial_weight",),
+            layers=("map_hidden", "discriminator_hidden"),
+        )
 
 
 class GAMANets(nn.Module):

@@ -40,12 +40,13 @@ from hoil.algorithms.core import LearnerContext
 from hoil.algorithms.discriminator import Samples
 from hoil.algorithms.iw import IW, IWConfig
 from hoil.algorithms.nets import ObsActDiscriminator, batched_logits
+from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queried import QueriedPositives
-from hoil.algorithms.queries import Candidates, get_strategy
+from hoil.algorithms.queries import STRATEGIES, Candidates, get_strategy
 from hoil.algorithms.rejection import H, three_way_labels
 from hoil.algorithms.rejection import selective_loss as rejection_loss
 from hoil.algorithms.rollout import RolloutBatch
-from hoil.errors import HoilError
+from hoil.errors import HoilError, OptionError
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,20 @@ class IWREConfig(IWConfig):
     bc_steps: int = 2_000
     bc_batch_size: int = 256
     learning_rate: float = 3e-4
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_option_ranges(
+            self,
+            counts=("rejection_pretrain_steps", "rejection_image_pretrain_steps", "buffer_size",
+                    "rejection_epochs", "bc_steps", "bc_batch_size"),
+            positive=("learning_rate",),
+            fractions=("coverage",),
+            non_negative=("coverage_penalty",),
+        )  # fmt: skip
+        usable = sorted(set(STRATEGIES) - {"domain-confident"})  # it needs a domain classifier
+        if self.strategy not in usable:
+            raise OptionError(f"strategy must be one of {', '.join(usable)}, got {self.strategy!r}")
 
 
 class IWRE(IW):

@@ -24,6 +24,7 @@ from torch import nn
 from hoil.algorithms.bc import behaviour_clone
 from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.nets import FrameEncoder, is_image, mlp
+from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.errors import BudgetError
 
@@ -58,6 +59,13 @@ class LBCConfig:
     learning_rate: float = 3e-4
     aggregate: int = 100_000
     """Latest labelled samples kept (DAgger's aggregated data set)."""
+
+    def __post_init__(self) -> None:
+        check_option_ranges(
+            self,
+            counts=("teacher_steps", "student_steps", "batch_size", "aggregate"),
+            positive=("learning_rate",),
+        )
 
 
 class LBC(Method):

@@ -24,10 +24,12 @@ import numpy as np
 import torch
 
 from hoil.algorithms.core import LearnerContext, Method, learned_reward
+from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queried import QueriedPairs
-from hoil.algorithms.queries import Candidates, get_strategy
+from hoil.algorithms.queries import STRATEGIES, Candidates, get_strategy
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.algorithms.weighting import ExpertViewScaler
+from hoil.errors import OptionError
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,17 @@ class PairedViewConfig:
     buffer_size: int = 5_000
     """Queried pairs kept."""
     strategy: str = "domain-confident"
+
+    def __post_init__(self) -> None:
+        check_option_ranges(
+            self,
+            counts=("batch_size", "epochs", "pretrain_steps", "image_pretrain_steps",
+                    "update_every", "buffer_size"),
+            positive=("learning_rate",),
+        )  # fmt: skip
+        usable = sorted(set(STRATEGIES) - {"rejection-guided"})  # it needs IWRE's g2
+        if self.strategy not in usable:
+            raise OptionError(f"strategy must be one of {', '.join(usable)}, got {self.strategy!r}")
 
 
 class PairedViewMethod(Method):

@@ -46,6 +46,7 @@ from hoil.algorithms.nets import (
     reverse_gradient,
     view_encoder,
 )
+from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.paired import PairedViewConfig, PairedViewMethod
 
 bce = nn.functional.binary_cross_entropy_with_logits
@@ -62,6 +63,15 @@ class TPILConfig(PairedViewConfig):
     domain_weight: float = 0.2
     """Weight of the reversed domain gradient in the encoders."""
     alignment_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_option_ranges(
+            self,
+            counts=("features",),
+            non_negative=("domain_weight", "alignment_weight"),
+            layers=("encoder_hidden", "head_hidden", "domain_hidden"),
+        )
 
 
 class TPILNets(nn.Module):

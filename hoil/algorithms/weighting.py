@@ -26,7 +26,9 @@ from gymnasium import spaces
 
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator, batched_logits, is_image
+from hoil.algorithms.options import check_option_ranges
 from hoil.data.containers import Demonstrations, EvolvingData
+from hoil.errors import OptionError
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,11 @@ class WeightingConfig:
     CPU, and 500 x 256 is still ~8 passes over 20 Qbert trajectories
     (``benchmarks/atari_pretrain.py`` measures the time)."""
     clip: float = 10.0
+
+    def __post_init__(self) -> None:
+        check_option_ranges(self, counts=("pretrain_steps", "image_pretrain_steps"))
+        if not (isinstance(self.clip, int | float) and self.clip > 0):  # inf: no clipping
+            raise OptionError(f"clip must be a number > 0, got {self.clip!r}")
 
 
 class ExpertViewScaler:

@@ -25,7 +25,7 @@ from gymnasium import spaces
 
 from hoil.data.collect import collect, stack_frames
 from hoil.data.containers import Demonstrations, EvolvingData
-from hoil.data.store import read_episodes, read_manifest, verify_files, write_dataset
+from hoil.data.store import MANIFEST, read_episodes, read_manifest, verify_files, write_dataset
 from hoil.envs.views import EXPERT, LEARNER, make_paired_env
 from hoil.errors import HoilError
 from hoil.paths import cache_dir
@@ -223,8 +223,9 @@ def _check_matches(folder: Path, manifest: dict[str, Any], expected: dict[str, A
     for key, value in expected.items():
         found = manifest.get(key)
         if key == "policy":  # the description may be reworded; the bytes may not change
-            found = {k: (found or {}).get(k) for k in ("spec", "sha256")}
             value = {k: value.get(k) for k in ("spec", "sha256")}
+            if isinstance(found, dict):
+                found = {k: found.get(k) for k in ("spec", "sha256")}
         if json.dumps(found, sort_keys=True) != json.dumps(value, sort_keys=True):
             raise HoilError(
                 f"{folder}: dataset does not match the request: {key} is "
@@ -247,7 +248,39 @@ def open_dataset(
     _, _, policy_identity = resolve_policy(split, spec.policy)
     _check_matches(folder, manifest, _identity(spec, policy_identity))
     verify_files(folder, manifest)
-    return folder, manifest, read_episodes(folder)
+    episodes = read_episodes(folder)
+    _check_summary(folder, manifest, episodes, spec)
+    return folder, manifest, episodes
+
+
+def _check_summary(
+    folder: Path, manifest: dict[str, Any], episodes: list[Any], spec: DatasetSpec
+) -> None:
+    """The manifest's summary (returns, steps, policy description) against the data it
+    vouches for: ``hoil data make`` prints it, so an edited one must not pass."""
+
+    def corrupt(what: str) -> HoilError:
+        return HoilError(
+            f"{folder / MANIFEST}: corrupt manifest: {what}; "
+            "delete the folder (or pass --force) to regenerate it"
+        )
+
+    if len(episodes) != spec.n_episodes:
+        raise corrupt(f"the data holds {len(episodes)} episodes, not {spec.n_episodes}")
+    returns = manifest.get("returns")
+    if not (
+        isinstance(returns, list)
+        and all(isinstance(r, int | float) and not isinstance(r, bool) for r in returns)
+    ):
+        raise corrupt(f"returns must be a list of numbers, got {json.dumps(returns)[:60]}")
+    actual = [float(np.sum(e.rewards)) for e in episodes]
+    if len(returns) != len(actual) or not np.allclose(returns, actual, rtol=1e-6, atol=1e-6):
+        raise corrupt(f"returns {json.dumps(returns)[:60]} are not the data's episode returns")
+    steps = manifest.get("steps")
+    if steps != sum(len(e.actions) for e in episodes) or isinstance(steps, bool):
+        raise corrupt(f"steps {json.dumps(steps)[:30]} is not the data's number of steps")
+    if not isinstance(manifest["policy"].get("description"), str):
+        raise corrupt("the policy has no description")
 
 
 def _flatten(episodes: list[Any], view: str | None) -> tuple[np.ndarray, np.ndarray]:

@@ -21,6 +21,7 @@ import contextlib
 import hashlib
 import json
 import os
+import re
 import tempfile
 import warnings
 from collections.abc import Iterator, Sequence
@@ -38,6 +39,8 @@ MANIFEST = "hoil.json"
 FORMAT = "hoil-dataset/1"
 _DATA_FILE = Path("data") / "main_data.hdf5"
 _METADATA_FILE = Path("data") / "metadata.json"
+DATA_FILES = (_DATA_FILE.as_posix(), _METADATA_FILE.as_posix())
+"""The files a dataset folder holds beside the manifest, each checksummed in it."""
 
 
 @contextlib.contextmanager
@@ -134,7 +137,8 @@ def write_dataset(
     folder.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=".build-", dir=folder.parent) as tmp:
         root = Path(tmp)
-        dataset_id = f"hoil/{folder.name}-v0"
+        name = re.sub(r"[^-\w]", "_", folder.name)  # Minari's ids: no '.' (mixture:0.5)
+        dataset_id = f"hoil/{name}-v0"
         with _minari_root(root), warnings.catch_warnings():
             # Minari nags about the optional metadata (permalink, e-mail); the
             # manifest carries hoil's provenance instead.
@@ -151,12 +155,12 @@ def write_dataset(
                 data_format="hdf5",
                 jpeg_encoding=False,
             )
-        built = root / "hoil" / f"{folder.name}-v0"
+        built = root / "hoil" / f"{name}-v0"
         raw = built / _DATA_FILE
         packed = raw.with_suffix(".packed")
         _recompress(raw, packed)
         os.replace(packed, raw)
-        files = {str(name): sha256(built / name) for name in (_DATA_FILE, _METADATA_FILE)}
+        files = {name: sha256(built / name) for name in DATA_FILES}
         atomic_write_text(
             built / MANIFEST,
             json.dumps({"format": FORMAT, **manifest, "files": files}, indent=2, sort_keys=True),
@@ -182,15 +186,48 @@ def read_manifest(folder: Path) -> dict[str, Any]:
 
 
 def verify_files(folder: Path, manifest: dict[str, Any]) -> None:
-    """Check every file against the manifest's SHA-256 (catches truncation and bit rot)."""
-    for name, digest in manifest.get("files", {}).items():
-        path = Path(folder) / name
+    """Check the data files against the manifest's SHA-256 (catches truncation and bit
+    rot): the manifest must list exactly the files a dataset holds (:data:`DATA_FILES`),
+    the folder's ``data/`` must hold no others, and every one must match its checksum."""
+    folder = Path(folder)
+    regenerate = "delete the folder (or pass --force) to regenerate it"
+    files = manifest.get("files")
+    if not isinstance(files, dict):
+        raise HoilError(
+            f"{folder / MANIFEST}: corrupt manifest: 'files' must map each data file to its "
+            f"SHA-256, got {json.dumps(files)[:60]}; {regenerate}"
+        )
+    for name in DATA_FILES:
+        if name not in files:
+            raise HoilError(
+                f"{folder / MANIFEST}: corrupt manifest: no checksum of {name}; {regenerate}"
+            )
+    for name, digest in files.items():
+        if name not in DATA_FILES:
+            raise HoilError(
+                f"{folder / MANIFEST}: corrupt manifest: lists {name!r}, which is no file "
+                f"of a hoil dataset ({', '.join(DATA_FILES)}); {regenerate}"
+            )
+        if not (isinstance(digest, str) and re.fullmatch(r"[0-9a-f]{64}", digest)):
+            raise HoilError(
+                f"{folder / MANIFEST}: corrupt manifest: the checksum of {name} is not a "
+                f"SHA-256 hex digest ({json.dumps(digest)[:60]}); {regenerate}"
+            )
+    data = folder / _DATA_FILE.parent
+    if data.is_dir():
+        for path in sorted(data.rglob("*")):
+            name = path.relative_to(folder).as_posix()
+            if name not in DATA_FILES and not path.is_dir():
+                raise HoilError(
+                    f"{folder}: corrupt dataset: {name} is not in the manifest; {regenerate}"
+                )
+    for name, digest in files.items():
+        path = folder / name
         if not path.is_file():
-            raise HoilError(f"{folder}: corrupt dataset: {name} is missing")
+            raise HoilError(f"{folder}: corrupt dataset: {name} is missing; {regenerate}")
         if sha256(path) != digest:
             raise HoilError(
-                f"{folder}: corrupt dataset: {name} does not match its checksum; "
-                "delete the folder (or pass --force) to regenerate it"
+                f"{folder}: corrupt dataset: {name} does not match its checksum; {regenerate}"
             )
 
 

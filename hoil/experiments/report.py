@@ -12,6 +12,7 @@ computed by ``rliable`` (runs resampled within each env).
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
 import math
@@ -24,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from hoil.errors import HoilError
-from hoil.experiments.plots import new_figure, read_metrics, save_figure
+from hoil.experiments.plots import new_figure, save_figure
 from hoil.io import atomic_write_text
 
 
@@ -59,20 +60,100 @@ class RunResult:
 
 
 def collect_runs(root: Path, finished_only: bool = True) -> list[RunResult]:
-    """Every run folder under ``root`` (any depth), sorted by folder name."""
+    """Every run folder under ``root`` (any depth), sorted by folder name.
+
+    A malformed run folder (a ``config.json`` that is not a run's, a ``metrics.csv``
+    with a non-numeric cell or without the columns a report reads) is a one-line
+    :class:`HoilError` naming the file, not a run left out: a report that silently
+    dropped a cell would pool fewer seeds than the sweep ran, and say nothing."""
     results = []
     for config_path in sorted(Path(root).rglob("config.json")):
         folder = config_path.parent
         if not (folder / "metrics.csv").exists():
             continue
-        try:
-            config = json.loads(config_path.read_text())["config"]
-        except (ValueError, KeyError) as err:
-            raise HoilError(f"{config_path}: not a run config ({err})") from None
-        result = RunResult(folder, config, read_metrics(folder / "metrics.csv"))
+        result = RunResult(folder, _read_config(config_path), _read_metrics(folder / "metrics.csv"))
         if result.finished or not finished_only:
             results.append(result)
     return results
+
+
+_CONFIG_TYPES: dict[str, tuple[tuple[type, ...], str]] = {
+    "env": ((str,), "a split name"), "method": ((str,), "a method name"),
+    "budget_ratio": ((int, float, str), "a number >= 0 or 'inf'"),
+    "seed": ((int,), "an integer"), "steps": ((int, float), "a number"),
+    "demos": ((int,), "an integer"),
+}  # fmt: skip
+"""The run config's keys a report reads, and their JSON types (``demos`` optional)."""
+METRIC_COLUMNS = ("step", "eval/return_mean")
+"""The columns every ``metrics.csv`` a report reads must have."""
+
+
+def _read_config(path: Path) -> dict[str, Any]:
+    """The ``config`` object of a run's ``config.json``, the keys a report reads checked."""
+    fix = "fix or remove that run folder"
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as err:  # UnicodeDecodeError is a ValueError
+        raise HoilError(f"{path}: not a run config ({err}); {fix}") from None
+    config = record.get("config") if isinstance(record, dict) else None
+    if not isinstance(config, dict):
+        raise HoilError(f"{path}: not a run config (no 'config' object); {fix}")
+    for key, (types, what) in _CONFIG_TYPES.items():
+        value = config.get(key)
+        if key == "demos" and value is None:
+            continue
+        ok = not isinstance(value, bool) and isinstance(value, types) and value != ""
+        if ok and key == "budget_ratio":
+            try:
+                ok = float(value) >= 0  # False for nan
+            except ValueError:
+                ok = False
+        if not ok:
+            raise HoilError(
+                f"{path}: config.{key} should be {what}, got {json.dumps(value)[:40]}; {fix}"
+            )
+    return config
+
+
+def _read_metrics(path: Path) -> list[dict[str, float]]:
+    """The rows of a ``metrics.csv``, values as floats (empty cells: ``nan``); one-line
+    errors naming the file for a cell that is not a number, a ragged row or a missing
+    column."""
+    fix = "fix or remove that run folder"
+    try:
+        with open(path, newline="") as handle:
+            lines = list(csv.reader(handle))
+    except (OSError, ValueError, csv.Error) as err:
+        raise HoilError(f"{path}: unreadable metrics ({err}); {fix}") from None
+    if not lines:
+        return []  # written before a first evaluation: an unfinished run
+    header, *body = lines
+    missing = [c for c in METRIC_COLUMNS if c not in header]
+    if missing:
+        raise HoilError(f"{path}: no {', '.join(missing)} column; {fix}")
+    if len(set(header)) != len(header) or "" in header:
+        raise HoilError(f"{path}: a column name is empty or repeated; {fix}")
+    rows = []
+    hon = [f"hon/{what}_{region}" for what in ("accuracy", "percentage") for region in HON_REGIONS]
+    if any(c.startswith("hon/") for c in header) and not set(hon) <= set(header):
+        raise HoilError(f"{path}: H/O/N columns, but not all of {', '.join(hon)}; {fix}")
+    for number, cells in enumerate(body, start=2):
+        if not cells:
+            continue  # a blank line
+        if len(cells) != len(header):
+            raise HoilError(
+                f"{path}: line {number} has {len(cells)} cells, the header {len(header)}; {fix}"
+            )
+        row = {}
+        for column, cell in zip(header, cells, strict=True):
+            try:
+                row[column] = float(cell) if cell != "" else math.nan
+            except ValueError:
+                raise HoilError(
+                    f"{path}: line {number}, column {column}: {cell[:40]!r} is not a number; {fix}"
+                ) from None
+        rows.append(row)
+    return rows
 
 
 def by_group(results: Iterable[RunResult]) -> dict[tuple[str, str, float], list[RunResult]]:
@@ -429,6 +510,8 @@ def write_report(root: Path, out: Path | None = None, reps: int = 10_000) -> lis
     out = Path(out) if out is not None else root
     if not root.is_dir():
         raise HoilError(f"{root}: no such sweep folder")
+    if out.exists() and not out.is_dir():
+        raise HoilError(f"--out {out}: not a folder")
     every = collect_runs(root, finished_only=False)
     results = [r for r in every if r.finished]
     if not results:
