@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import platform
 import subprocess
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 _PACKAGES = (
     "hoil",
@@ -29,6 +31,43 @@ def versions() -> dict[str, str]:
             found[name] = "not installed"
     found["hoil_revision"] = revision()
     return found
+
+
+THREAD_VARIABLES = (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "OPENBLAS_CORETYPE",
+)
+"""Environment variables that set the thread pools and kernels of the CPU maths."""
+
+
+def runtime() -> dict[str, Any]:
+    """What, beside the versions, makes a CPU run's numbers repeat to the last digit:
+    torch's thread counts (a reduction summed by 2 threads rounds differently from one
+    summed by 1), the variables that set them, and the CPU model (no machine names)."""
+    import torch
+
+    return {
+        "torch_threads": torch.get_num_threads(),
+        "torch_interop_threads": torch.get_num_interop_threads(),
+        **{name: os.environ.get(name) for name in THREAD_VARIABLES},
+        "cpu": cpu_model(),
+        "cpu_count": os.cpu_count(),
+    }
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; else :func:`platform.processor`)."""
+    try:
+        with open("/proc/cpuinfo") as handle:
+            for line in handle:
+                key, _, value = line.partition(":")
+                if key.strip() in ("model name", "Model", "Hardware"):
+                    return value.strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
 
 
 def revision() -> str:

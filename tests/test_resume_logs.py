@@ -1,0 +1,266 @@
+"""Resume keeps every log whole; a refused resume, or a refused command, changes no file.
+
+- SB3's ``sb3/progress.csv`` of a killed-and-resumed run equals the uninterrupted
+  run's, row for row (less the wall-time columns);
+- a resume of a finished run changes no file;
+- a corrupt checkpoint, or a resume under another torch thread count, is refused
+  with one line and changes no file;
+- a command that fails before the run's first checkpoint leaves nothing that
+  refuses the corrected command.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import torch
+
+from hoil.algorithms.core import PPOConfig
+from hoil.cli import main
+from hoil.errors import HoilError
+from hoil.experiments.run import Run, RunConfig
+from hoil.testing import random_zoo_policy
+
+WALL_TIME = ("time/fps", "time/time_elapsed")
+"""SB3's wall-time columns: the only ones two runs of one config may disagree on."""
+
+# two segments of two rollouts (2 envs x 256 steps) each
+TINY = ["train", "--env", "Hopper", "--method", "gail", "--steps", "2048", "--segment-steps",
+        "1024", "--eval-episodes", "1", "--demos", "2", "--evolving", "2", "--n-envs", "2",
+        "--seed", "3"]  # fmt: skip
+
+DIE_IN_SECOND_EVALUATION = """
+import os, signal, sys
+from hoil.experiments.run import Run
+evaluate, calls = Run._evaluate, []
+def dying(self):
+    calls.append(1)
+    if len(calls) == 2:  # segment 1 logged its rollouts; its checkpoint is not written
+        os.kill(os.getpid(), signal.SIGKILL)
+    return evaluate(self)
+Run._evaluate = dying
+from hoil.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Path]]:
+    """A cache, a random policy, and one finished run of TINY (copy it before use)."""
+    root = tmp_path_factory.mktemp("resume")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("HOIL_CACHE", str(root / "cache"))
+        policy = root / "policy.npz"
+        random_zoo_policy("Hopper-v5", "state", seed=1).save(policy)
+        args = [*TINY, "--expert", str(policy), "--pi1", str(policy)]
+        threads = torch.get_num_threads()
+        try:
+            assert main([*args, "--out", str(root / "whole")]) == 0
+        finally:
+            torch.set_num_threads(threads)
+        yield {"root": root, "policy": policy, "whole": root / "whole"}
+
+
+def _args(world: dict[str, Path], out: Path, *extra: str) -> list[str]:
+    policy = str(world["policy"])
+    return [*TINY, "--expert", policy, "--pi1", policy, "--out", str(out), *extra]
+
+
+def _main(args: list[str]) -> int:
+    threads = torch.get_num_threads()  # main sets the process's torch threads
+    try:
+        return main(args)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _copy(world: dict[str, Path], name: str) -> Path:
+    out = world["root"] / name
+    shutil.rmtree(out, ignore_errors=True)
+    shutil.copytree(world["whole"], out)
+    return out
+
+
+def _hashes(folder: Path) -> dict[str, str]:
+    """Every file under ``folder`` (and so also which files there are), by content."""
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def _progress_rows(run: Path) -> list[dict[str, str]]:
+    with open(run / "sb3" / "progress.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    for row in rows:
+        for key in WALL_TIME:
+            row.pop(key)
+    return rows
+
+
+@pytest.mark.slow
+def test_a_killed_and_resumed_run_keeps_sb3s_log_row_for_row(
+    world: dict[str, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("HOIL_CACHE", str(world["root"] / "cache"))
+    killed = world["root"] / "killed"
+    shutil.rmtree(killed, ignore_errors=True)
+    cmd = [sys.executable, "-c", DIE_IN_SECOND_EVALUATION, *_args(world, killed)]
+    proc = subprocess.run(cmd, env=os.environ.copy(), capture_output=True, text=True)
+    assert proc.returncode == -9, proc.stderr
+    assert len(_progress_rows(killed)) == 4  # 2 rows after its checkpoint, to be dropped
+    assert _main(_args(world, killed, "--resume")) == 0
+    whole = _progress_rows(world["whole"])
+    assert len(whole) == 4 and "train/loss" in whole[-1]
+    assert _progress_rows(killed) == whole
+    try:  # TensorBoard's view of the killed run's events: the resumed ones purge the dropped
+        from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    except ImportError:
+        return
+    scalars = []
+    for run in (killed, world["whole"]):
+        events = EventAccumulator(str(run / "sb3"))
+        events.Reload()
+        scalars.append({tag: [(e.step, e.value) for e in events.Scalars(tag)]
+                        for tag in events.Tags()["scalars"] if tag not in WALL_TIME})  # fmt: skip
+    assert scalars[0] == scalars[1] and "train/loss" in scalars[0]
+
+
+def test_a_resume_of_a_finished_run_changes_no_file(
+    world: dict[str, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("HOIL_CACHE", str(world["root"] / "cache"))
+    out = _copy(world, "finished")
+    before = _hashes(out)
+    assert _main(_args(world, out, "--resume")) == 0
+    assert _hashes(out) == before
+
+
+def _flip_a_byte(path: Path) -> None:
+    """In the middle (of the oracle: an unused slot of its views)."""
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def _flip_an_early_byte(path: Path) -> None:
+    """Near the start (of the oracle: its budget, whose CRC fails: a BadZipFile)."""
+    data = bytearray(path.read_bytes())
+    data[300] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def _truncate(path: Path) -> None:
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+
+
+@pytest.mark.parametrize(
+    ("pattern", "damage"),
+    [
+        ("state.json", _truncate),
+        ("oracle-*.npz", _flip_a_byte),
+        ("oracle-*.npz", _flip_an_early_byte),
+        ("model-*.zip", _truncate),
+        ("normalizer-*.pkl", _truncate),
+        ("method-*.pt", _truncate),
+        ("rng-*.pt", _flip_a_byte),
+    ],
+)
+def test_a_corrupt_checkpoint_is_one_line_and_changes_no_file(
+    pattern: str,
+    damage,
+    world: dict[str, Path],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture,
+) -> None:
+    monkeypatch.setenv("HOIL_CACHE", str(world["root"] / "cache"))
+    out = _copy(world, "corrupt")
+    (target,) = (out / "checkpoint").glob(pattern)
+    damage(target)
+    before = _hashes(out)
+    capsys.readouterr()
+    assert _main(_args(world, out, "--resume", "--steps", "3072")) == 1  # would train on
+    err = capsys.readouterr().err.strip()
+    assert target.name in err and "\n" not in err, err
+    assert _hashes(out) == before
+
+
+def test_a_resume_under_another_thread_count_is_refused(
+    world: dict[str, Path], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    monkeypatch.setenv("HOIL_CACHE", str(world["root"] / "cache"))
+    out = _copy(world, "threads")
+    before = _hashes(out)
+    capsys.readouterr()
+    args = _args(world, out, "--resume", "--steps", "3072", "--threads", "2")
+    assert _main(args) == 1
+    err = capsys.readouterr().err.strip()
+    assert "--threads 1" in err and "\n" not in err, err
+    assert _hashes(out) == before
+
+
+def test_the_run_config_records_the_thread_count(world: dict[str, Path]) -> None:
+    import json
+
+    record = json.loads((world["whole"] / "config.json").read_text())
+    assert record["runtime"]["torch_threads"] == 1
+
+
+def test_a_command_that_fails_to_load_its_data_writes_nothing(
+    world: dict[str, Path], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    monkeypatch.setenv("HOIL_CACHE", str(world["root"] / "cache"))
+    out = world["root"] / "typo"
+    shutil.rmtree(out, ignore_errors=True)
+    args = _args(world, out)
+    bad = [*args, "--expert", str(world["root"] / "no-such-policy.npz")]  # the last one counts
+    assert _main(bad) == 1
+    assert "no-such-policy.npz" in capsys.readouterr().err
+    assert not out.exists()
+    assert _main(args) == 0  # the corrected command
+
+
+def test_a_run_that_dies_before_its_first_checkpoint_does_not_refuse_another_config(
+    world: dict[str, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("HOIL_CACHE", str(world["root"] / "cache"))
+    out = world["root"] / "died"
+    shutil.rmtree(out, ignore_errors=True)
+
+    def boom(self: Run) -> dict[str, float]:
+        raise RuntimeError("boom")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(Run, "_evaluate", boom)
+        with pytest.raises(RuntimeError, match="boom"):
+            _main(_args(world, out, "--steps", "1024"))
+    assert (out / "config.json").exists() and not (out / "checkpoint" / "state.json").exists()
+    assert _main(_args(world, out, "--steps", "1024", "--seed", "5")) == 0  # another config
+    assert '"seed": 5' in (out / "config.json").read_text()
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"n_envs": 0},
+        {"n_steps": 0},
+        {"batch_size": 1},
+        {"n_epochs": 0},
+        {"learning_rate": -1.0},
+        {"gamma": 1.5},
+        {"clip_range": 0.0},
+        {"net_arch": (64, 0)},
+    ],
+)
+def test_bad_ppo_settings_are_refused_before_anything_is_written(bad: dict) -> None:
+    with pytest.raises(HoilError, match=next(iter(bad))):
+        RunConfig(ppo=PPOConfig(**bad))
