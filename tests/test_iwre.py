@@ -5,11 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from hoil.algorithms.core import PPOConfig, build_learner
 from hoil.algorithms.gail import GAIL
 from hoil.algorithms.iwre import IWRE, IWREConfig
+from hoil.algorithms.weighting import WeightingConfig
 from hoil.data.datasets import load_demonstrations, load_evolving
 from hoil.oracle import Budget
 from hoil.testing import random_zoo_policy
@@ -34,6 +36,7 @@ def _train(method, demos, evolving, budget: Budget) -> tuple:
     return params, method.metrics(), context.oracle.metrics()
 
 
+@pytest.mark.slow
 def test_iwre_without_weights_rejection_warm_start_or_budget_is_gail(tmp_path: Path) -> None:
     demos, evolving = _data(tmp_path)
     gail = _train(GAIL(), demos, evolving, Budget(0))
@@ -45,8 +48,10 @@ def test_iwre_without_weights_rejection_warm_start_or_budget_is_gail(tmp_path: P
     assert {k: iwre[1][k] for k in shared} == {k: gail[1][k] for k in shared}
     assert iwre[2] == gail[2]
     # ... and any one of the parts switched on changes the numbers
-    weighted = _train(IWRE(IWREConfig(rejection=False, warm_start=False)), demos, evolving,
-                      Budget(0))  # fmt: skip
+    weights_on = IWREConfig(
+        rejection=False, warm_start=False, weighting=WeightingConfig(pretrain_steps=100)
+    )
+    weighted = _train(IWRE(weights_on), demos, evolving, Budget(0))
     assert not torch.equal(weighted[0], gail[0])
 
 

@@ -36,6 +36,7 @@ def test_every_registered_method_is_tested() -> None:
     assert set(METHODS) - {"gail-homogeneous"} == set(QUICK)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("env", "acts_on"), [("Hopper-v5", "state"), ("Qbert-v5", "learner")], ids=["hopper", "qbert"]
 )

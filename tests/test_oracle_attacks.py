@@ -196,6 +196,7 @@ def _reveal_one_by_one(
         handed.append(int(key))
 
 
+@pytest.mark.slow
 def test_concurrent_reveals_never_overspend_nor_lose_charges():
     """Four threads reveal 800 samples one by one against a budget of 400: the count
     is exactly the distinct samples handed out, and never above 400, trial after

@@ -50,6 +50,7 @@ def _linear_problem(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return learner, learner @ weights, rng.uniform(-1, 1, size=(n, 1)).astype(np.float32)
 
 
+@pytest.mark.slow
 def test_gama_map_fits_paired_data_of_a_linear_problem() -> None:
     learner, expert, actions = _linear_problem(2000, seed=0)
     starts = np.array([0, 1000, 2000])

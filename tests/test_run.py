@@ -28,6 +28,7 @@ def policy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
     return str(path)
 
 
+@pytest.mark.slow
 def test_kill_9_and_resume_ends_with_the_same_numbers(tmp_path: Path, policy: str) -> None:
     args = [*TINY, "--method", "gail", "--expert", policy, "--pi1", policy, "--seed", "4"]
     assert main([*args, "--out", str(tmp_path / "whole")]) == 0
@@ -90,6 +91,7 @@ def test_bad_train_input_is_one_line(
     assert code != 0 and message in err and "\n" not in err
 
 
+@pytest.mark.slow
 def test_the_main_job_is_iwre_and_says_where_its_results_are(
     policy: str, capsys: pytest.CaptureFixture, tmp_path: Path
 ) -> None:

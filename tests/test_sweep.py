@@ -169,6 +169,7 @@ def test_sweep_record(tiny) -> None:
     )  # seeds differ
 
 
+@pytest.mark.slow
 def test_kill_9_midway_then_rerun_skips_and_resumes(tiny, tmp_path: Path, capsys) -> None:
     flags, whole = tiny
     out = tmp_path / "killed"
@@ -215,6 +216,7 @@ def test_a_folder_of_another_grid_is_refused(tiny, capsys) -> None:
     assert "another grid (seeds)" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_local_numbers(tiny, tmp_path: Path) -> None:
     ray = pytest.importorskip("ray")
     flags, whole = tiny

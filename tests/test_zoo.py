@@ -97,6 +97,7 @@ def test_pi1_is_the_checkpoint_nearest_0_35_inside_the_range() -> None:
     assert "paper" not in choose_roles(rows[-1], sparse, 10.0, 110.0, "Qbert")
 
 
+@pytest.mark.slow
 def test_export_ships_files_whose_returns_re_measure(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     run = TrainRun("Swimmer", 0, run_dir, total_steps=4096, checkpoint_every=2048)
@@ -157,6 +158,7 @@ def card_agreement(measured: np.ndarray, recorded: dict) -> tuple[float, float]:
     return abs(float(np.mean(measured)) - recorded["return_mean"]), allowed
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("split_name", SHIPPED)
 def test_shipped_cards_re_measure(split_name: str) -> None:
     """Each shipped policy, replayed on the card's first episode seeds, returns what its
