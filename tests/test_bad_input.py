@@ -376,3 +376,26 @@ def test_threads_beyond_the_cores_are_refused(tmp_path: Path) -> None:
         )
         _assert_refused(done.returncode, done.stderr, "argument --threads: expected at most")
         assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("config", "evaluations", "match"),
+    [
+        ("[1]", "[]", "a zoo run config is a JSON object"),
+        ("{}", "[]", "split: expected str"),
+        ('{"split": "Hopper-v5", "recipe": {}, "seed": 0}', "[1]", "evaluation rows"),
+        ('{"split": "Hopper-v5", "recipe": {}, "seed": 0}', '[{"step": "x"}]', "evaluation rows"),
+        ("{", "[]", "unreadable zoo run config"),
+    ],
+)
+def test_zoo_export_of_a_malformed_run_folder_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture, config: str, evaluations: str, match: str
+) -> None:
+    run = tmp_path / "zoo-run"
+    run.mkdir()
+    (run / "config.json").write_text(config)
+    (run / "evaluations.json").write_text(evaluations)
+    into = tmp_path / "zoo"
+    code, err = _run(["zoo", "export", "Hopper", "--run", str(run), "--into", str(into)], capsys)
+    _assert_refused(code, err, match)
+    assert not into.exists()

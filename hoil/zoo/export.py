@@ -98,6 +98,21 @@ def _measure(actor: Any, split: Any, acts_on: str, episodes: int) -> dict[str, A
     }
 
 
+def _run_config(run_dir: Path) -> dict[str, Any]:
+    """A zoo run's ``config.json``, checked for what export reads (one-line errors)."""
+    path = run_dir / "config.json"
+    try:
+        config = json.loads(path.read_text())
+    except (OSError, UnicodeError, ValueError) as err:
+        raise HoilError(f"{path}: unreadable zoo run config ({err})") from None
+    if not isinstance(config, dict):
+        raise HoilError(f"{path}: a zoo run config is a JSON object, got {type(config).__name__}")
+    for key, kind in (("split", str), ("recipe", dict), ("seed", int)):
+        if not isinstance(config.get(key), kind) or isinstance(config.get(key), bool):
+            raise HoilError(f"{path}: {key}: expected {kind.__name__}, got {config.get(key)!r}")
+    return config
+
+
 def export(
     split_name: str,
     run_dirs: list[Path],
@@ -111,7 +126,7 @@ def export(
         raise HoilError("export needs at least one --run folder")
     candidates = []
     for run_dir in run_dirs:
-        config = json.loads((Path(run_dir) / "config.json").read_text())
+        config = _run_config(Path(run_dir))
         if config["split"] != split.name:
             raise HoilError(f"{run_dir}: a run of {config['split']}, not {split.name}")
         for row in evaluations_of(run_dir):

@@ -306,4 +306,13 @@ def evaluations_of(run_dir: Path) -> list[dict[str, Any]]:
     if not path.exists():
         raise HoilError(f"{run_dir}: no evaluations.json; is it a zoo training run?")
     rows = _read_json(path)
+    number = (int, float)
+    if not isinstance(rows, list) or not all(
+        isinstance(row, dict)
+        and isinstance(row.get("step"), int)
+        and isinstance(row.get("mean"), number)
+        and not isinstance(row.get("step"), bool)
+        for row in rows
+    ):
+        raise HoilError(f"{path}: expected a list of {{step, mean, ...}} evaluation rows")
     return sorted(rows, key=lambda row: row["step"])
