@@ -1,0 +1,99 @@
+"""Every method's short run, pinned to the last digit on the machine that recorded it.
+
+A restructure of the algorithms must not move a number: this test replays a
+short Hopper run of every registered method and compares its ``metrics.csv``
+(all but the wall-time columns) with the rows in ``tests/pinned/metrics.json``,
+recorded before the restructure.
+
+Exactness is a same-machine promise (same CPU, thread count and package
+versions): on another machine floating point differs and Hopper amplifies it,
+so there the test is skipped with the reason, never loosened into a tolerance
+that a chaotic env would make meaningless. To pin on a new machine (before a
+restructure, on the code before it): ``HOIL_REPIN=1 python -m pytest
+tests/test_pinned_metrics.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+import torch
+
+from hoil.algorithms.core import PPOConfig
+from hoil.algorithms.registry import METHODS
+from hoil.experiments.run import Run, RunConfig
+from hoil.testing import metric_rows_without_wall_time, random_zoo_policy
+from hoil.versions import cpu_model, versions
+
+PINS = Path(__file__).parent / "pinned" / "metrics.json"
+PACKAGES = ("python", "torch", "numpy", "mujoco", "gymnasium", "stable_baselines3")
+W = {"weighting": {"pretrain_steps": 20}}
+OPTIONS = {
+    "gail": {"update_every": 1},
+    "gail-homogeneous": {"update_every": 1},
+    "iw": W,
+    "gail-rand": W,
+    "iw-rand": W,
+    "iwre": {**W, "rejection_pretrain_steps": 20, "bc_steps": 20, "buffer_size": 200},
+    "bc": {**W, "steps": 50},
+    "lbc": {"teacher_steps": 20, "student_steps": 5},
+    "ppo-l": {},
+    "tpil": {"pretrain_steps": 20},
+    "gama": {"pretrain_steps": 20},
+}
+
+
+def fingerprint() -> dict[str, object]:
+    """What must match for the pins to repeat exactly."""
+    found = versions()
+    return {
+        "cpu": cpu_model(),
+        "torch_threads": torch.get_num_threads(),
+        "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+        **{k: found.get(k) for k in PACKAGES},
+    }
+
+
+def short_run(method: str, root: Path, monkeypatch: pytest.MonkeyPatch) -> list[dict[str, str]]:
+    """Two 512-step segments of ``method`` on Hopper (``Hopper.full`` for the homogeneous
+    GAIL), random zoo policies as expert and pi_1; its metric rows without time columns."""
+    monkeypatch.setenv("HOIL_CACHE", str(root))
+    monkeypatch.setattr("hoil.experiments.run.EVAL_MAX_STEPS", 100)
+    env = "Hopper.full-v5" if method == "gail-homogeneous" else "Hopper-v5"
+    expert, pi1 = root / "expert.npz", root / "pi1.npz"
+    random_zoo_policy(env, "state", seed=1).save(expert)
+    random_zoo_policy(env, "state", seed=2).save(pi1)
+    config = RunConfig(
+        env=env, method=method, method_options=OPTIONS[method],
+        budget_ratio=float("inf") if method == "lbc" else 0.25, steps=1024, seed=0, demos=2,
+        evolving=2, expert=str(expert), pi1=str(pi1), segment_steps=512, eval_episodes=1,
+        ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
+    )  # fmt: skip
+    Run(config, root / "run", log=lambda _: None).train()
+    rows = metric_rows_without_wall_time(root / "run")
+    return [{k: v for k, v in row.items() if not k.startswith("time/")} for row in rows]
+
+
+def test_every_method_is_pinned() -> None:
+    assert set(OPTIONS) == set(METHODS)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", sorted(OPTIONS))
+def test_short_runs_repeat_the_pinned_metrics(
+    method: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pins = json.loads(PINS.read_text()) if PINS.exists() else {"fingerprint": None, "runs": {}}
+    rows = short_run(method, tmp_path, monkeypatch)
+    if os.environ.get("HOIL_REPIN") == "1":
+        pins = {"fingerprint": fingerprint(), "runs": {**pins["runs"], method: rows}}
+        PINS.parent.mkdir(exist_ok=True)
+        PINS.write_text(json.dumps(pins, indent=1, sort_keys=True) + "\n")
+        return
+    if pins["fingerprint"] != fingerprint():
+        pytest.skip(f"pinned on another machine or versions ({pins['fingerprint']}): exact "
+                    "repeats are a same-machine promise; re-pin with HOIL_REPIN=1")  # fmt: skip
+    assert rows == pins["runs"][method]
