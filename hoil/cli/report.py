@@ -1,0 +1,31 @@
+"""``hoil report``: a sweep's figures, report.md and IQM table with bootstrap
+confidence intervals (rliable), from its run folders.
+
+    hoil report SWEEP_DIR [--out DIR]     figures, report.md, IQM table (rliable)
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from hoil.cli.parsing import _reps
+
+
+def register(commands: argparse._SubParsersAction) -> None:
+    """Add ``hoil report`` to ``commands``."""
+    report = commands.add_parser(
+        "report", help="a sweep's figures, report.md and IQM table with bootstrap CIs"
+    )
+    report.add_argument("sweep_dir", type=Path, help="a sweep folder (or any folder of runs)")
+    report.add_argument("--out", type=Path, help="folder for the report (default: sweep_dir)")
+    report.add_argument("--reps", type=_reps, default=10_000,
+                        help="bootstrap resamples of the confidence intervals")  # fmt: skip
+    report.set_defaults(func=_cmd_report)
+
+
+def _cmd_report(args: argparse.Namespace) -> None:
+    from hoil.experiments.report import write_report
+
+    written = write_report(args.sweep_dir, args.out, reps=args.reps)
+    print(f"report: {written[0]} and {len(written) - 1} figure(s) beside it")

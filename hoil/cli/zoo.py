@@ -1,0 +1,76 @@
+"""``hoil zoo``: the experts and pi_1 policies, trained with their recipes,
+exported as checkpoints with cards, and listed.
+
+    hoil zoo train ENV [--seed 0] [--steps N] [--out DIR]   train an expert (resumable)
+    hoil zoo export ENV --run DIR [--run DIR ...]           pick expert/pi_1/paper, write cards
+    hoil zoo list                                           the shipped policies' cards
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from hoil.cli.parsing import _OneLineParser, _positive_int, _seed, _threads
+
+
+def register(commands: argparse._SubParsersAction) -> None:
+    """Add ``hoil zoo`` and its subcommands to ``commands``."""
+    zoo = commands.add_parser("zoo", help="experts and pi_1: train, export, list")
+    zoo_commands = zoo.add_subparsers(
+        dest="zoo_command", required=True, parser_class=_OneLineParser
+    )
+    zoo_train = zoo_commands.add_parser(
+        "train", help="train an expert with its recipe (run it again to resume)"
+    )
+    zoo_train.add_argument("env", help="split name: Hopper, Hopper-v5, Qbert, ...")
+    zoo_train.add_argument("--seed", type=_seed, default=0)
+    zoo_train.add_argument("--steps", type=_positive_int, help="total env steps (default: recipe)")
+    zoo_train.add_argument("--out", type=Path, help="run folder (default: the cache's zoo/runs)")
+    zoo_train.add_argument("--threads", type=_threads, default=1, help="torch threads")
+    zoo_train.set_defaults(func=_cmd_zoo_train)
+    zoo_export = zoo_commands.add_parser(
+        "export", help="choose expert, pi_1 and paper-strength checkpoints; measure; write cards"
+    )
+    zoo_export.add_argument("env", help="split name")
+    zoo_export.add_argument(
+        "--run", type=Path, action="append", help="training run folder (repeat for several seeds)"
+    )
+    zoo_export.add_argument("--into", type=Path, help="zoo folder (default: the package's)")
+    zoo_export.add_argument("--episodes", type=_positive_int, default=50)
+    zoo_export.set_defaults(func=_cmd_zoo_export)
+    zoo_list = zoo_commands.add_parser("list", help="the shipped policies' cards")
+    zoo_list.add_argument("--markdown", action="store_true", help="as a markdown table")
+    zoo_list.set_defaults(func=_cmd_zoo_list)
+
+
+def _cmd_zoo_train(args: argparse.Namespace) -> None:
+    from hoil.paths import cache_dir
+    from hoil.splits import load_split
+    from hoil.zoo.train import TrainRun, train
+
+    split = load_split(args.env)
+    out = args.out or cache_dir() / "zoo" / "runs" / f"{split.name}-seed{args.seed}"
+    run = TrainRun(
+        split=split.name, seed=args.seed, out_dir=out, total_steps=args.steps, threads=args.threads
+    )
+    state = train(run)
+    print(f"{out}: trained to {state['step']} steps; next: hoil zoo export {args.env} --run {out}")
+
+
+def _cmd_zoo_export(args: argparse.Namespace) -> None:
+    from hoil.paths import cache_dir
+    from hoil.splits import load_split
+    from hoil.zoo.export import export
+
+    split = load_split(args.env)
+    runs = args.run or [cache_dir() / "zoo" / "runs" / f"{split.name}-seed0"]
+    export(split.name, runs, into=args.into, episodes=args.episodes)
+
+
+def _cmd_zoo_list(args: argparse.Namespace) -> None:
+    from hoil.zoo.shipped import cards_table, zoo_dir
+
+    if not args.markdown:
+        print(f"zoo: {zoo_dir()}")
+    print(cards_table(markdown=args.markdown))
