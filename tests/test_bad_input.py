@@ -98,14 +98,14 @@ def test_bad_method_option_is_refused_before_anything_runs(
 def test_validate_method_options_checks_without_building_the_method(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    from hoil.algorithms.iwre import IWRE
+    from hoil.algorithms.adversarial import Adversarial
     from hoil.algorithms.registry import validate_method_options
     from hoil.errors import HoilError
 
     def built(*args, **kwargs):
         raise AssertionError("validating built the method")
 
-    monkeypatch.setattr(IWRE, "__init__", built)
+    monkeypatch.setattr(Adversarial, "__init__", built)
     validate_method_options("iwre", {"update_every": 1, "weighting": {"pretrain_steps": 5}})
     validate_method_options("ppo-l", {})
     with pytest.raises(HoilError, match=r"^iwre\.weighting: pretrain_steps must be an integer"):

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
 
+from hoil.algorithms.adversarial import Adversarial
 from hoil.algorithms.core import REWARD_CAP, Method, PPOConfig, build_learner, learned_reward
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
-from hoil.algorithms.gail import GAIL
 from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.ppo_l import PPOL
 from hoil.algorithms.rollout import RolloutBatch
@@ -148,7 +150,7 @@ def _hopper_run(
 def test_gail_and_ppo_l_run_and_repeat_exactly(tmp_path) -> None:
     runs = []
     for _ in range(2):
-        method = GAIL()
+        method = Adversarial(name="gail")
         model, context = _hopper_run(method, 3, tmp_path)
         params = torch.cat([p.detach().flatten() for p in model.policy.parameters()])
         runs.append((params, method.metrics(), context.oracle.metrics()))
@@ -229,14 +231,15 @@ def _point_target_data(episodes: int) -> tuple[Demonstrations, EvolvingData]:
 @pytest.mark.slow
 def test_homogeneous_gail_learns_the_point_target_task() -> None:
     """GAIL with expert demonstrations as positives gets most of the way to the expert."""
-    from hoil.algorithms.gail import GAILConfig, HomogeneousGAIL
+    from hoil.algorithms.adversarial import PRESETS, Adversarial
     from hoil.testing import point_target_split
     from hoil.zoo.acting import evaluate, random_actor
 
     split = point_target_split()
     demos, evolving = _point_target_data(20)
     disc = DiscriminatorConfig(epochs=10)
-    method = HomogeneousGAIL(GAILConfig(update_every=1, discriminator=disc))
+    config = replace(PRESETS["gail-homogeneous"], update_every=1, discriminator=disc)
+    method = Adversarial(config, "gail-homogeneous")
     ppo = PPOConfig(n_envs=4, n_steps=128, batch_size=64, n_epochs=5)
     model, _context = build_learner(split, method, demos, evolving, Budget(0), ppo, seed=0)
     losses = []

@@ -53,3 +53,40 @@ def test_diagnostics_are_logged_and_charge_nothing(
     # The privileged diagnostics changed nothing the learner sees or spends.
     for key in ("eval/return_mean", "oracle/queries_used", "oracle/steps", "disc/loss"):
         assert rows[True][-1][key] == rows[False][-1][key]
+
+
+@pytest.mark.parametrize(
+    ("method", "budget"), [("bc", 0.25), ("gail", 0.25), ("ppo-l", 0.25), ("gail-rand", 0.0)]
+)
+def test_diagnostics_of_a_method_without_d_w1_are_refused_before_the_run(
+    method: str, budget: float
+) -> None:
+    """H/O/N labels need D_w1: a method that has none (at this budget) is refused when
+    the config is made, not at its first evaluation."""
+    from hoil.errors import HoilError
+    from hoil.experiments.run import RunConfig
+
+    with pytest.raises(HoilError, match="--diagnostics reads H/O/N labels from D_w1"):
+        RunConfig(method=method, budget_ratio=budget, diagnostics=True)
+
+
+def test_diagnostics_of_the_rand_methods_label_with_d_w1_alone(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """IW, GAIL-Rand and IW-Rand have D_w1 and no g1: every sample is accepted (H or N)."""
+    from hoil.algorithms.core import PPOConfig
+    from hoil.experiments.run import Run, RunConfig
+    from hoil.testing import random_zoo_policy
+
+    monkeypatch.setenv("HOIL_CACHE", str(tmp_path))
+    policy = tmp_path / "p.npz"
+    random_zoo_policy("Hopper-v5", "state", seed=1).save(policy)
+    config = RunConfig(
+        env="Hopper", method="gail-rand", method_options={"weighting": {"pretrain_steps": 20}},
+        budget_ratio=0.1, steps=512, demos=2, evolving=2, expert=str(policy), pi1=str(policy),
+        segment_steps=512, eval_episodes=1, diagnostics=True,
+        ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
+    )  # fmt: skip
+    last = Run(config, tmp_path / "run", log=lambda _: None).train()[-1]
+    assert last["hon/percentage_O"] == 0.0  # no rejection model: nothing is rejected
+    assert last["hon/percentage_H"] + last["hon/percentage_N"] == pytest.approx(1.0)

@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 import torch
 
+from hoil.algorithms.adversarial import Adversarial, AdversarialConfig
 from hoil.algorithms.core import PPOConfig, build_learner
-from hoil.algorithms.gail import GAIL
-from hoil.algorithms.iwre import IWRE, IWREConfig
 from hoil.algorithms.weighting import WeightingConfig
 from hoil.data.datasets import load_demonstrations, load_evolving
 from hoil.oracle import Budget
@@ -39,26 +38,26 @@ def _train(method, demos, evolving, budget: Budget) -> tuple:
 @pytest.mark.slow
 def test_iwre_without_weights_rejection_warm_start_or_budget_is_gail(tmp_path: Path) -> None:
     demos, evolving = _data(tmp_path)
-    gail = _train(GAIL(), demos, evolving, Budget(0))
-    off = IWREConfig(importance_weights=False, rejection=False, warm_start=False)
-    iwre = _train(IWRE(off), demos, evolving, Budget(0))
+    gail = _train(Adversarial(name="gail"), demos, evolving, Budget(0))
+    off = AdversarialConfig(importance_weights=False, rejection=False, warm_start=False)
+    iwre = _train(Adversarial(off), demos, evolving, Budget(0))
     torch.testing.assert_close(iwre[0], gail[0], rtol=0, atol=0)  # the same policy, exactly
     shared = set(gail[1]) & set(iwre[1])
     assert shared >= {"disc/loss", "disc/accuracy_expert_side", "disc/d_learner_mean"}
     assert {k: iwre[1][k] for k in shared} == {k: gail[1][k] for k in shared}
     assert iwre[2] == gail[2]
     # ... and any one of the parts switched on changes the numbers
-    weights_on = IWREConfig(
+    weights_on = AdversarialConfig(
         rejection=False, warm_start=False, weighting=WeightingConfig(pretrain_steps=100)
     )
-    weighted = _train(IWRE(weights_on), demos, evolving, Budget(0))
+    weighted = _train(Adversarial(weights_on), demos, evolving, Budget(0))
     assert not torch.equal(weighted[0], gail[0])
 
 
 def test_iwre_queries_by_the_rejection_rule_within_budget(tmp_path: Path) -> None:
     demos, evolving = _data(tmp_path)
-    config = IWREConfig(rejection_pretrain_steps=50, bc_steps=50, buffer_size=100)
-    method = IWRE(config)
+    config = AdversarialConfig(rejection_pretrain_steps=50, bc_steps=50, buffer_size=100)
+    method = Adversarial(config)
     _, metrics, oracle = _train(method, demos, evolving, Budget(0.25))
     assert oracle["oracle/queries_used"] <= oracle["oracle/queries_allowed"] == 256
     assert {"g1/loss", "g2/coverage", "warm_start/bc_loss", "alpha/effective_sample_size"} <= set(
@@ -77,6 +76,6 @@ def test_rejection_guided_queries_without_rejection_models_are_refused_early(
     from hoil.errors import HoilError
 
     demos, evolving = _data(tmp_path)
-    method = IWRE(IWREConfig(rejection=False, warm_start=False))
+    method = Adversarial(AdversarialConfig(rejection=False, warm_start=False))
     with pytest.raises(HoilError, match="rejection-guided queries need the rejection models"):
         build_learner("Hopper", method, demos, evolving, Budget(0.25), PPO, seed=0)

@@ -6,5 +6,9 @@
   settings, :func:`~hoil.algorithms.core.build_learner`.
 - :mod:`hoil.algorithms.discriminator`, :mod:`hoil.algorithms.nets`: weighted-BCE
   discriminators on (observation, action).
-- one file per method: :mod:`~hoil.algorithms.gail`, :mod:`~hoil.algorithms.ppo_l`.
+- :mod:`hoil.algorithms.adversarial`: the adversarial loop; GAIL, IW, GAIL-Rand,
+  IW-Rand, IWRE and homogeneous GAIL are presets of its config.
+- :mod:`hoil.algorithms.paired` (TPIL, GAMA), :mod:`~hoil.algorithms.bc`,
+  :mod:`~hoil.algorithms.lbc`, :mod:`~hoil.algorithms.ppo_l`: the other methods.
+- :mod:`hoil.algorithms.registry`: every method by name, and its options.
 """

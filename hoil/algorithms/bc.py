@@ -11,16 +11,16 @@ part of pi_1's behaviour. It takes no env steps: the run evaluates it once.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import torch
 
-from hoil.algorithms.core import LearnerContext
-from hoil.algorithms.iw import IW, IWConfig
+from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.rollout import RolloutBatch
+from hoil.algorithms.weighting import WeightingConfig, pi1_alpha, pretrained_d1
 
 
 def behaviour_clone(
@@ -73,7 +73,9 @@ def clone_pi1(
 
 
 @dataclass(frozen=True)
-class BCConfig(IWConfig):
+class BCConfig:
+    weighting: WeightingConfig = field(default_factory=WeightingConfig)
+    """D_w1 and alpha (when ``weighted``)."""
     steps: int = 10_000
     """Minibatches of cloning."""
     batch_size: int = 256
@@ -82,32 +84,41 @@ class BCConfig(IWConfig):
     """alpha-weighted (the paper's BC); ``False``: plain BC of pi_1."""
 
     def __post_init__(self) -> None:
-        super().__post_init__()
         check_option_ranges(self, counts=("steps", "batch_size"), positive=("learning_rate",))
 
 
-class BC(IW):
+class BC(Method):
     """alpha-weighted behaviour cloning of pi_1's (o_L, a)."""
 
     name = "bc"
     config_class = BCConfig
-    config: BCConfig
     offline = True
 
     def __init__(self, config: BCConfig | None = None) -> None:
-        super().__init__(config or BCConfig())
+        self.config = config or BCConfig()
+        self._metrics: dict[str, float] = {}
 
-    @property
-    def uses_alpha(self) -> bool:  # type: ignore[override]
-        return self.config.weighted
+    def setup(self, context: LearnerContext) -> None:
+        """D_w1 and alpha (weighted BC), or weight 1 per pi_1 sample."""
+        super().setup(context)
+        self._weights = torch.ones(len(context.evolving))
+        if self.config.weighted:
+            d1, stats = pretrained_d1(context.demonstrations, context.evolving,
+                                      context.action_space, self.config.weighting,
+                                      context.generator)  # fmt: skip
+            self._weights, alpha = pi1_alpha(d1, self.config.weighting.clip)
+            self._metrics.update({**stats, **alpha})
 
     def fit_policy(self, policy: Any, context: LearnerContext) -> dict[str, float]:
         """Clone pi_1 into the learner's policy (the run set the normaliser from pi_1's data)."""
         self._metrics["bc/loss"] = clone_pi1(
-            context, self._pi1_weights, self.config.steps, self.config.batch_size,
+            context, self._weights, self.config.steps, self.config.batch_size,
             self.config.learning_rate,
         )  # fmt: skip
         return self.metrics()
+
+    def metrics(self) -> dict[str, float]:
+        return dict(self._metrics)
 
     def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
         raise AssertionError("BC takes no env steps; the run calls fit_policy")

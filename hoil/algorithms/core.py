@@ -97,6 +97,17 @@ class Method(ABC):
     """BC: no env steps; the run calls ``fit_policy(policy, context)`` once."""
     ppo_overrides: ClassVar[dict[str, Any]] = {}
     """PPO settings the method needs (LBC: learning rate 0, PPO only collects)."""
+    unlimited_budget_only: ClassVar[bool] = False
+    """LBC: reads the expert view of every sample, so it runs at budget ``inf`` only."""
+    homogeneous_only: ClassVar[bool] = False
+    """Needs a split whose two views are the same (``gail-homogeneous``): not a HOIL
+    method, so the sweep presets leave it out."""
+
+    def offers_hon_labels(self, budget: Budget) -> bool:
+        """Whether, under ``budget``, it has the D_w1 (and g1) whose H/O/N labels the
+        diagnostics read (``expert_view_labels``, ``learner_view_labels``)."""
+        del budget
+        return False
 
     def setup(self, context: LearnerContext) -> None:
         """Once, before the first rollout (pretraining goes here)."""

@@ -62,9 +62,13 @@ class DiscriminatorTrainer:
         self.optimizer = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
         self.generator = generator
 
+    def logits(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """The logits of ``D(o, a)``, shape ``(n,)``, in a few large batches."""
+        return batched_logits(self.net, obs, actions)
+
     def prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """``D(o, a)``, shape ``(n,)``, in a few large batches."""
-        return torch.sigmoid(batched_logits(self.net, obs, actions))
+        return torch.sigmoid(self.logits(obs, actions))
 
     def _negative_batches(self, n: int, steps: int | None) -> list[torch.Tensor]:
         """``epochs`` shuffled passes over ``n`` negatives, or ``steps`` minibatches."""

@@ -74,6 +74,7 @@ class LBC(Method):
     name = "lbc"
     config_class = LBCConfig
     ppo_overrides: ClassVar[dict[str, Any]] = {"learning_rate": 0.0, "n_epochs": 1}
+    unlimited_budget_only = True
 
     def __init__(self, config: LBCConfig | None = None) -> None:
         self.config = config or LBCConfig()

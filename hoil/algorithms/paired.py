@@ -26,7 +26,7 @@ import torch
 from hoil.algorithms.core import LearnerContext, Method, learned_reward
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queried import QueriedPairs
-from hoil.algorithms.queries import STRATEGIES, Candidates, get_strategy
+from hoil.algorithms.queries import STRATEGIES, Querier
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.algorithms.weighting import ExpertViewScaler
 from hoil.errors import OptionError
@@ -97,7 +97,9 @@ class PairedViewMethod(Method):
 
     def setup(self, context: LearnerContext) -> None:
         super().setup(context)
-        self.strategy = get_strategy(self.config.strategy)
+        self.querier = Querier(
+            self.config.strategy, context.oracle, context.generator, context.unnormalize_learner_obs
+        )
         self.pairs = QueriedPairs(self.config.buffer_size)
         self.scaler = ExpertViewScaler(context.demonstrations, context.evolving)
         demos, evolving = context.demonstrations, context.evolving
@@ -143,21 +145,16 @@ class PairedViewMethod(Method):
     # -------------------------------------------------------------- training
 
     def query(self, batch: RolloutBatch) -> None:
-        oracle = self.context.oracle
-        if self.config.strategy == "none" or oracle.remaining < 1:
+        if not self.querier.can_ask():
             self._metrics["queries/asked_this_rollout"] = 0
             return
         expert_logit, domain = self.scores(batch.obs, batch.actions)
         d = torch.sigmoid(expert_logit).numpy()
-        candidates = Candidates(batch.keys, oracle.is_revealed(batch.keys), d, None, domain.numpy())
-        picks = self.strategy(candidates, oracle.remaining, self.context.generator)
-        self._metrics["queries/asked_this_rollout"] = len(picks)
+        queried = self.querier.ask(batch, d, None, domain.numpy())
+        self._metrics["queries/asked_this_rollout"] = 0 if queried is None else len(queried.picks)
         self._metrics["queries/candidates"] = float((domain > 0.5).float().mean())
-        if len(picks) == 0:
-            return
-        views = oracle.reveal(batch.keys[picks])
-        raw = self.context.unnormalize_learner_obs(batch.obs[picks].numpy())
-        self.pairs.add(views, raw, batch.actions[picks].numpy())
+        if queried is not None:
+            self.pairs.add(queried.views, queried.raw_obs, queried.actions.numpy())
 
     def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
         self.query(batch)

@@ -20,7 +20,7 @@ of) and ``domain-confident`` (TPIL, GAMA: samples whose domain is still recognis
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -134,3 +134,73 @@ def domain_confident(
     if candidates.domain is None:
         raise HoilError("domain-confident queries need a domain classifier's output")
     return top(candidates, -candidates.d2, budget, candidates.domain > 0.5)
+
+
+class Queried(NamedTuple):
+    """What one query step bought: ``k >= 1`` samples of a rollout.
+
+    Attributes:
+        picks: ``(k,)`` their positions in the rollout.
+        views: ``(k, *O_E)`` their expert views, revealed by the oracle.
+        raw_obs: ``(k, *O_L)`` their learner views, un-normalised (buffers keep
+            raw views and normalise them with the statistics of the time of use).
+        actions: ``(k, *A)`` their actions.
+    """
+
+    picks: np.ndarray
+    views: np.ndarray
+    raw_obs: np.ndarray
+    actions: torch.Tensor
+
+
+class Querier:
+    """A strategy, the oracle's access and the run's generator: a rollout in, the
+    revealed samples out. Every method that queries (the adversarial loop, TPIL
+    and GAMA) asks through one of these.
+
+    Args:
+        strategy: a name of :data:`STRATEGIES` (``"none"``: never asks).
+        oracle: the method's :class:`~hoil.oracle.OracleAccess`.
+        generator: the method's random source (random strategies draw from it).
+        unnormalize: ``(n, *O_L)`` normalised -> raw, with the policy's statistics.
+    """
+
+    def __init__(
+        self,
+        strategy: str,
+        oracle: Any,
+        generator: torch.Generator,
+        unnormalize: Callable[[np.ndarray], np.ndarray],
+    ) -> None:
+        self.name = strategy
+        self.strategy = get_strategy(strategy)
+        self.oracle = oracle
+        self.generator = generator
+        self.unnormalize = unnormalize
+
+    @property
+    def active(self) -> bool:
+        """Whether this querier ever asks (a strategy other than ``none``)."""
+        return self.name != "none"
+
+    def can_ask(self) -> bool:
+        """Whether it may ask now: a strategy, and at least one query released."""
+        return self.active and self.oracle.remaining >= 1
+
+    def ask(
+        self,
+        batch: Any,
+        d2: np.ndarray,
+        g2: np.ndarray | None = None,
+        domain: np.ndarray | None = None,
+    ) -> Queried | None:
+        """Pick samples of ``batch`` (a :class:`~hoil.algorithms.rollout.RolloutBatch`)
+        by the strategy, within the budget released now, and reveal them; ``None`` if
+        it picked none. ``d2``, ``g2``, ``domain``: ``(n,)`` scores (see :class:`Candidates`)."""
+        candidates = Candidates(batch.keys, self.oracle.is_revealed(batch.keys), d2, g2, domain)
+        picks = self.strategy(candidates, self.oracle.remaining, self.generator)
+        if len(picks) == 0:
+            return None
+        views = self.oracle.reveal(batch.keys[picks])
+        raw = self.unnormalize(batch.obs[picks].numpy())
+        return Queried(picks, views, raw, batch.actions[picks])

@@ -8,31 +8,43 @@ import typing
 from collections.abc import Callable
 from typing import Any
 
+from hoil.algorithms.adversarial import PRESETS, Adversarial, AdversarialConfig
 from hoil.algorithms.bc import BC
 from hoil.algorithms.core import Method
-from hoil.algorithms.gail import GAIL, HomogeneousGAIL
 from hoil.algorithms.gama import GAMA
-from hoil.algorithms.iw import IW
-from hoil.algorithms.iwre import IWRE
 from hoil.algorithms.lbc import LBC
 from hoil.algorithms.ppo_l import PPOL
-from hoil.algorithms.rand import GAILRand, IWRand
 from hoil.algorithms.tpil import TPIL
 from hoil.errors import OptionError
 
-METHODS: dict[str, Callable[[], Method]] = {
-    GAIL.name: GAIL,
-    IW.name: IW,
-    IWRE.name: IWRE,
-    GAILRand.name: GAILRand,
-    IWRand.name: IWRand,
+
+@dataclasses.dataclass(frozen=True)
+class AdversarialPreset:
+    """A registered name of the adversarial loop: its preset of :class:`AdversarialConfig`."""
+
+    name: str
+    config_class: typing.ClassVar[type] = AdversarialConfig
+
+    @property
+    def default_config(self) -> AdversarialConfig:
+        return PRESETS[self.name]
+
+    def __call__(self, config: AdversarialConfig | None = None) -> Method:
+        return Adversarial(config or self.default_config, self.name)
+
+
+_FIRST = ("gail", "iw", "iwre", "gail-rand", "iw-rand")
+METHODS: dict[str, Callable[..., Method]] = {
+    **{name: AdversarialPreset(name) for name in _FIRST},
     BC.name: BC,
     LBC.name: LBC,
     PPOL.name: PPOL,
     TPIL.name: TPIL,
     GAMA.name: GAMA,
-    HomogeneousGAIL.name: HomogeneousGAIL,
+    **{name: AdversarialPreset(name) for name in PRESETS if name not in _FIRST},
 }
+"""Every method by name: ``METHODS[name](config)`` builds one (nothing heavy happens
+before ``setup``), so runs, grids and reports ask a built method what it is."""
 
 
 def make_method(name: str, options: dict[str, Any] | None = None) -> Method:
@@ -43,7 +55,8 @@ def make_method(name: str, options: dict[str, Any] | None = None) -> Method:
     if config_class is None:
         _check_no_options(name, options or {})
         return factory()
-    return factory(build_config(config_class, options or {}, name))  # type: ignore[call-arg]
+    base = getattr(factory, "default_config", None)
+    return factory(build_config(config_class, options or {}, name, base))
 
 
 def validate_method_options(name: str, options: dict[str, Any]) -> None:
@@ -56,7 +69,7 @@ def validate_method_options(name: str, options: dict[str, Any]) -> None:
     if config_class is None:
         _check_no_options(name, options)
     else:
-        build_config(config_class, options, name)
+        build_config(config_class, options, name, getattr(factory, "default_config", None))
 
 
 def _factory(name: str) -> Callable[[], Method]:
@@ -74,11 +87,12 @@ def _check_no_options(name: str, options: Any) -> None:
         raise OptionError(f"method {name} takes no options, got {', '.join(map(str, options))}")
 
 
-def build_config(cls: type, options: dict[str, Any], where: str) -> Any:
+def build_config(cls: type, options: dict[str, Any], where: str, base: Any = None) -> Any:
     """``cls(**options)`` for a (nested) config dataclass, each value checked against
     its field's type (and converted: ints to floats, integral floats to ints, lists to
     tuples), its range checked by the dataclass; one-line :class:`OptionError`\\ s that
-    name ``where`` and the key."""
+    name ``where`` and the key. ``base``: an instance of ``cls`` whose values stand where
+    ``options`` says nothing (a preset), instead of the dataclass's defaults."""
     if not isinstance(options, dict):
         raise OptionError(f"{where}: options must be a table of KEY = VALUE, got {options!r}")
     known = {f.name: f for f in dataclasses.fields(cls) if f.init}
@@ -87,14 +101,15 @@ def build_config(cls: type, options: dict[str, Any], where: str) -> Any:
     for key, value in options.items():
         if key not in known:
             raise OptionError(f"{where}: unknown option {key!r}; known: {', '.join(known)}")
-        values[key] = _convert(types[key], value, f"{where}.{key}")
+        nested_base = None if base is None else getattr(base, key)
+        values[key] = _convert(types[key], value, f"{where}.{key}", nested_base)
     try:
-        return cls(**values)
+        return cls(**values) if base is None else dataclasses.replace(base, **values)
     except (TypeError, ValueError) as err:  # OptionError from __post_init__ is a ValueError
         raise OptionError(f"{where}: {err}") from None
 
 
-def _convert(kind: Any, value: Any, where: str) -> Any:
+def _convert(kind: Any, value: Any, where: str, base: Any = None) -> Any:
     """``value`` as a field of type ``kind`` holds it, or a one-line OptionError."""
     if dataclasses.is_dataclass(kind):
         if isinstance(value, kind):  # type: ignore[arg-type]  # a config object (Python API)
@@ -104,7 +119,7 @@ def _convert(kind: Any, value: Any, where: str) -> Any:
                 f"{where} is a group of options (set {where.partition('.')[2]}.KEY=VALUE), "
                 f"got {value!r}"
             )
-        return build_config(kind, value, where)  # type: ignore[arg-type]
+        return build_config(kind, value, where, base)  # type: ignore[arg-type]
     if isinstance(value, dict):
         leaf = where.partition(".")[2]
         raise OptionError(f"{where} takes a value, not sub-options ({leaf}.{', '.join(value)})")

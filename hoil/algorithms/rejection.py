@@ -19,10 +19,12 @@ Our reading for samples whose three-way label is known (method.md): a label O
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import torch
 from torch import nn
+
+from hoil.algorithms.nets import ObsActDiscriminator, batched_logits
 
 H, O, N = 1, 0, -1  # noqa: E741 - the paper's names for the three regions
 """Three-way labels: latent demonstration, overlap (rejected), non-expert."""
@@ -81,3 +83,74 @@ def selective_loss(
             )
     total = risk + coverage_penalty + label_term
     return RejectionLoss(total, risk, coverage, coverage_penalty, label_term)
+
+
+class RejectionModel:
+    """A rejection model g (g1 on O_E, g2 on O_L): a network and its optimiser.
+
+    ``accept`` is ``g(o, a)`` in [0, 1]; ``fit`` trains it by the selective loss
+    (Eq. 17) against a fixed discriminator's logits.
+
+    Args:
+        shape: observation shape of its view.
+        action_space: the env's action space.
+        hidden: hidden layer widths.
+        learning_rate: Adam's step size.
+    """
+
+    def __init__(
+        self,
+        shape: tuple[int, ...],
+        action_space: Any,
+        hidden: tuple[int, ...],
+        learning_rate: float,
+    ) -> None:
+        self.net = ObsActDiscriminator(shape, action_space, hidden)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=learning_rate)
+
+    def accept(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """``(n,)`` acceptance probabilities of ``(obs (n, *O), actions (n, *A))``."""
+        return torch.sigmoid(batched_logits(self.net, obs, actions))
+
+    def fit(
+        self,
+        d_logits: torch.Tensor,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        targets: torch.Tensor,
+        labels: torch.Tensor | None,
+        steps: int,
+        batch_size: int,
+        coverage: float,
+        penalty: float,
+        generator: torch.Generator,
+    ) -> dict[str, float]:
+        """``steps`` minibatches of Eq. 17; ``d_logits (n,)`` of the fixed discriminator on
+        the same samples. Returns the last ``loss`` and ``coverage`` (empty if no step)."""
+        self.net.train()
+        loss = None
+        for _ in range(steps):
+            idx = torch.randint(len(obs), (batch_size,), generator=generator)
+            accept = torch.sigmoid(self.net(obs[idx], actions[idx]))
+            loss = selective_loss(
+                d_logits[idx],
+                accept,
+                targets[idx],
+                None if labels is None else labels[idx],
+                coverage,
+                penalty,
+            )
+            self.optimizer.zero_grad()
+            loss.total.backward()
+            self.optimizer.step()
+        self.net.eval()
+        if loss is None:
+            return {}
+        return {"loss": float(loss.total.detach()), "coverage": float(loss.coverage.detach())}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])

@@ -123,3 +123,25 @@ def importance_weights(logits: torch.Tensor, clip: float) -> tuple[torch.Tensor,
     w = w / w.mean()
     ess = float(w.sum() ** 2 / (w**2).sum()) / len(w)
     return w, ess
+
+
+def pretrained_d1(
+    demonstrations: Demonstrations,
+    evolving: EvolvingData,
+    action_space: spaces.Space,
+    config: WeightingConfig,
+    generator: torch.Generator,
+) -> tuple[ExpertViewDiscriminator, dict[str, float]]:
+    """D_w1 pretrained by Eq. 5 (``pretrain_steps``, or ``image_pretrain_steps`` on
+    pixels), with its last ``d1/`` losses and accuracies."""
+    d1 = ExpertViewDiscriminator(demonstrations, evolving, action_space, config.discriminator,
+                                 generator)  # fmt: skip
+    steps = config.image_pretrain_steps if d1.image else config.pretrain_steps
+    return d1, {f"d1/{k}": v for k, v in d1.pretrain(steps).items()}
+
+
+def pi1_alpha(d1: ExpertViewDiscriminator, clip: float) -> tuple[torch.Tensor, dict[str, float]]:
+    """alpha ``(n,)`` of pi_1's samples from D_w1 on their expert views, and its
+    ``alpha/`` numbers (effective sample size, largest weight)."""
+    weights, ess = importance_weights(d1.logits(d1.pi1.obs, d1.pi1.actions), clip)
+    return weights, {"alpha/effective_sample_size": ess, "alpha/max": float(weights.max())}

@@ -23,10 +23,6 @@ from typing import Any
 
 from hoil.errors import HoilError
 
-UNLIMITED_ONLY = ("lbc",)
-"""Methods that read the expert view of every sample: the grid gives them the
-budget ratio ``inf`` only, whatever its budget axis says."""
-
 _AXES = ("envs", "methods", "budget_ratios", "demos", "seeds")
 
 
@@ -123,6 +119,7 @@ class SweepGrid:
     def cells(self) -> list[Cell]:
         """Every cell, env-major then method, budget, demos, seed; duplicates dropped."""
         from hoil.algorithms.core import PPOConfig
+        from hoil.algorithms.registry import make_method
         from hoil.experiments.run import RunConfig
         from hoil.splits import load_split
 
@@ -130,7 +127,9 @@ class SweepGrid:
         for env in self.envs:
             split = load_split(env)
             for method in self.methods:
-                budgets = (math.inf,) if method in UNLIMITED_ONLY else self.budget_ratios
+                # a method that reads every expert view (LBC) runs at budget inf only
+                unlimited = make_method(method).unlimited_budget_only
+                budgets = (math.inf,) if unlimited else self.budget_ratios
                 for budget in budgets:
                     for demos in self.demos:
                         for seed in self.seeds:

@@ -3,8 +3,8 @@
 - ``budget-study`` (the paper's Fig. 11): budget ratios 0, 0.1, 0.25, 0.4, 0.5
   for the methods that query: iwre, gail-rand, iw-rand, tpil, gama.
 - ``method-comparison`` (Fig. 6): every method except ``gail-homogeneous``
-  (which needs a ``.full`` split); ``lbc`` runs at budget ratio ``inf`` (see
-  :data:`hoil.experiments.grid.UNLIMITED_ONLY`).
+  (which needs a ``.full`` split); ``lbc`` runs at budget ratio ``inf`` (its
+  ``unlimited_budget_only``).
 - ``demonstrations`` (Fig. 12): 4, 10 and 20 expert trajectories, iwre.
 
 Scales:
@@ -37,10 +37,10 @@ SCALES = ("smoke", "quick", "paper")
 
 
 def comparison_methods() -> tuple[str, ...]:
-    """Fig. 6's methods: the registry's, less ``gail-homogeneous``, in registry order."""
-    from hoil.algorithms.registry import METHODS
+    """Fig. 6's methods: the registry's HOIL methods (not the homogeneous-only), in its order."""
+    from hoil.algorithms.registry import METHODS, make_method
 
-    return tuple(name for name in METHODS if name != "gail-homogeneous")
+    return tuple(name for name in METHODS if not make_method(name).homogeneous_only)
 
 
 def _axes(preset: str) -> dict[str, tuple]:

@@ -50,9 +50,10 @@ class RunResult:
     @property
     def finished(self) -> bool:
         """Trained to its steps; an offline method (bc) evaluates once, at step 0."""
-        from hoil.algorithms.registry import METHODS
+        from hoil.algorithms.registry import METHODS, make_method
 
-        offline = getattr(METHODS.get(self.config["method"]), "offline", False)
+        method = self.config["method"]
+        offline = method in METHODS and make_method(method).offline
         return bool(self.rows) and (offline or self.rows[-1]["step"] >= self.config["steps"])
 
     def final(self, key: str = "eval/normalised") -> float:

@@ -114,6 +114,13 @@ class RunConfig:
     def __post_init__(self) -> None:
         Budget(self.budget_ratio, self.max_queries)  # one-line errors for bad budgets
         validate_method_options(self.method, self.method_options)  # and bad methods, options
+        if self.diagnostics and not make_method(self.method, self.method_options).offers_hon_labels(
+            self.budget
+        ):
+            raise HoilError(
+                f"--diagnostics reads H/O/N labels from D_w1, which {self.method} does not have "
+                "at this budget (methods with importance weights, rejection or queries do)"
+            )
         check_ppo_config(self.ppo)
         for name in ("steps", "demos", "evolving", "segment_steps", "eval_episodes"):
             value = getattr(self, name)
@@ -648,7 +655,7 @@ class Run:
         if reference is not None:
             low, high = reference
             row["eval/normalised"] = (row["eval/return_mean"] - low) / (high - low)
-        if self.config.diagnostics and getattr(self.method, "d1", None) is not None:
+        if self.config.diagnostics:
             from hoil.experiments.diagnostics import iwre_hon, rollout_both_views
 
             views = rollout_both_views(self.split, act, 2, EVAL_SEED, EVAL_MAX_STEPS)

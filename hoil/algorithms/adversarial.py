@@ -1,0 +1,403 @@
+"""The adversarial loop: GAIL, IW, GAIL-Rand, IW-Rand and IWRE as settings of one method.
+
+One learner-view discriminator D_w2 on ``(o_L, a)`` tells positives from the
+learner's own samples; the learner's reward is ``-log(1 - D_w2)`` scaled into
+[0, 1]. What the five methods of the paper's comparison differ in are the
+switches of :class:`AdversarialConfig`:
+
+============  ==================  =========  ==========  ==================
+preset        importance_weights  rejection  warm_start  strategy
+============  ==================  =========  ==========  ==================
+gail          no                  no         no          none
+iw            yes                 no         no          none
+gail-rand     no                  no         no          random
+iw-rand       yes                 no         no          random
+iwre          yes                 yes        yes         rejection-guided
+============  ==================  =========  ==========  ==================
+
+and ``gail-homogeneous`` is ``gail`` with the demonstrations as positives (on a
+``.full`` split, where both views are the full observation).
+
+Setup, Algorithm 1 (:meth:`Adversarial.setup`):
+
+1. D_w1 on ``(o_E, a)``: demonstrations against pi_1's expert views (Eq. 5),
+   when anything needs it (weights, rejection, queries).
+2. g1 by the selective loss (Eq. 17) against D_w1 (rejection only).
+3. D_w2; pi_1's ``(o_L, a)`` as its positives, weighted by alpha (Eq. 8) or 1.
+4. g2 warm-started on pi_1's ``(o_L, a)`` with their three-way labels (rejection).
+5. pi_2 warm-started by weighted behaviour cloning of pi_1 (warm start).
+
+Each rollout, Algorithm 2 (:meth:`Adversarial.on_rollout`):
+
+1. Query: the strategy picks samples within the budget released so far; D_w1
+   (and g1) label their revealed expert views H/O/N; H samples join D_w2's
+   positives, every queried sample joins g2's buffer.
+2. Every ``update_every``-th rollout, D_w2 is updated (Eq. 9).
+3. The rollout's rewards from D_w2.
+
+With ``importance_weights=False``, ``rejection=False``, ``warm_start=False``
+and a budget of 0 this is GAIL to the last digit (a test checks it).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import torch
+
+from hoil.algorithms.bc import clone_pi1
+from hoil.algorithms.core import LearnerContext, Method, learned_reward
+from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
+from hoil.algorithms.nets import ObsActDiscriminator
+from hoil.algorithms.options import check_option_ranges
+from hoil.algorithms.queried import QueriedPositives
+from hoil.algorithms.queries import STRATEGIES, Queried, Querier
+from hoil.algorithms.rejection import H, RejectionModel, three_way_labels
+from hoil.algorithms.rollout import RolloutBatch
+from hoil.algorithms.weighting import (
+    ExpertViewDiscriminator,
+    WeightingConfig,
+    pi1_alpha,
+    pretrained_d1,
+)
+from hoil.errors import HoilError, OptionError
+from hoil.oracle import Budget
+
+POSITIVES = ("pi1", "demonstrations")
+
+
+@dataclass(frozen=True)
+class AdversarialConfig:
+    """Every setting of the adversarial loop; the presets (:data:`PRESETS`) set the switches."""
+
+    discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    """D_w2 (and the rejection models' network sizes and batch size)."""
+    update_every: int = 3
+    """Rollouts per D_w2 update (3 = the paper's 3 : 1)."""
+    weighting: WeightingConfig = field(default_factory=WeightingConfig)
+    """D_w1 and alpha."""
+    importance_weights: bool = True
+    """alpha-weighted pi_1 positives (``False``: weight 1, as GAIL)."""
+    rejection: bool = True
+    """Train g1 and g2 (``False``: no rejection models; queried samples are H when
+    D_w1 > 0.5)."""
+    warm_start: bool = True
+    """Behaviour-clone pi_2 from pi_1's learner view before training."""
+    strategy: str = "rejection-guided"
+    """Query strategy (:mod:`hoil.algorithms.queries`; ``none``: never query)."""
+    positives: str = "pi1"
+    """D_w2's positives: pi_1's learner view (HOIL), or ``demonstrations`` (homogeneous
+    GAIL, on a split whose views are the same)."""
+    coverage: float = 0.8
+    """c of Eq. 19."""
+    coverage_penalty: float = 1.0
+    """lambda of Eq. 19."""
+    rejection_pretrain_steps: int = 2_000
+    """Minibatches of g1's pretraining and of g2's warm start."""
+    rejection_image_pretrain_steps: int = 500
+    """g1's pretraining on pixel expert views (Atari; see ``image_pretrain_steps``)."""
+    buffer_size: int = 5_000
+    """Queried samples kept (D_w2's queried positives and g2's buffer)."""
+    rejection_epochs: int = 4
+    """Passes of g2 over its buffer each time it has filled with new samples."""
+    bc_steps: int = 2_000
+    bc_batch_size: int = 256
+    learning_rate: float = 3e-4
+    """The rejection models' and the warm start's step size."""
+
+    def __post_init__(self) -> None:
+        check_option_ranges(
+            self,
+            counts=("update_every", "rejection_pretrain_steps", "rejection_image_pretrain_steps",
+                    "buffer_size", "rejection_epochs", "bc_steps", "bc_batch_size"),
+            positive=("learning_rate",),
+            fractions=("coverage",),
+            non_negative=("coverage_penalty",),
+        )  # fmt: skip
+        usable = sorted(set(STRATEGIES) - {"domain-confident"})  # it needs a domain classifier
+        if self.strategy not in usable:
+            raise OptionError(f"strategy must be one of {', '.join(usable)}, got {self.strategy!r}")
+        if self.positives not in POSITIVES:
+            raise OptionError(
+                f"positives must be one of {', '.join(POSITIVES)}, got {self.positives!r}"
+            )
+        if self.positives == "demonstrations" and (
+            self.importance_weights or self.rejection or self.warm_start or self.strategy != "none"
+        ):
+            raise OptionError(
+                "positives=demonstrations is homogeneous GAIL: it takes no importance "
+                "weights, rejection, warm start or queries"
+            )
+
+
+_GAIL = AdversarialConfig(importance_weights=False, rejection=False, warm_start=False,
+                          strategy="none")  # fmt: skip
+PRESETS: dict[str, AdversarialConfig] = {
+    "gail": _GAIL,
+    "iw": replace(_GAIL, importance_weights=True),
+    "gail-rand": replace(_GAIL, strategy="random"),
+    "iw-rand": replace(_GAIL, importance_weights=True, strategy="random"),
+    "iwre": AdversarialConfig(),
+    "gail-homogeneous": replace(_GAIL, positives="demonstrations"),
+}
+"""The registered adversarial methods, as settings of :class:`AdversarialConfig`."""
+
+
+class Adversarial(Method):
+    """The adversarial loop (see the module docstring); ``name`` is the preset's."""
+
+    config_class = AdversarialConfig
+
+    def __init__(self, config: AdversarialConfig | None = None, name: str = "iwre") -> None:
+        self.config = config or PRESETS[name]
+        self.name = name  # type: ignore[misc]
+        self.rollouts = 0
+        self._metrics: dict[str, float] = {}
+        self.d1: ExpertViewDiscriminator | None = None
+        self.g1: RejectionModel | None = None
+        self.g2: RejectionModel | None = None
+
+    @property
+    def homogeneous_only(self) -> bool:  # type: ignore[override]
+        return self.config.positives == "demonstrations"
+
+    def offers_hon_labels(self, budget: Budget) -> bool:
+        """Whether it has D_w1 under ``budget`` (weights, rejection, or queries it will
+        make), and so H/O/N labels for the diagnostics."""
+        c = self.config
+        will_query = c.strategy != "none" and budget.allowed(2**62) > 0
+        return c.positives == "pi1" and (c.importance_weights or c.rejection or will_query)
+
+    # ------------------------------------------------------ Algorithm 1: setup
+
+    def setup(self, context: LearnerContext) -> None:
+        started = time.monotonic()
+        super().setup(context)
+        c = self.config
+        self.querier = Querier(
+            c.strategy, context.oracle, context.generator, context.unnormalize_learner_obs
+        )
+        will_query = self.querier.active and context.oracle.budget.allowed(2**62) > 0
+        if will_query and c.strategy == "rejection-guided" and not c.rejection:
+            raise HoilError(
+                f"{self.name}: rejection-guided queries need the rejection models; "
+                "set rejection=true or choose another strategy"
+            )
+        self._queried = QueriedPositives(c.buffer_size)
+        self._g2_buffer: deque[tuple[np.ndarray, np.ndarray, int, float]] = deque(
+            maxlen=c.buffer_size
+        )
+        self._new_in_g2_buffer = 0
+        if self.offers_hon_labels(context.oracle.budget):
+            self.d1 = self._fit_d1(context)  # 1. D_w1 (Eq. 5)
+            if c.rejection:
+                self.g1 = self._fit_g1(context, self.d1)  # 2. g1 (Eq. 17)
+        net = ObsActDiscriminator(context.learner_obs_dim, context.action_space,
+                                  c.discriminator.hidden)  # fmt: skip
+        self.d2 = DiscriminatorTrainer(net, c.discriminator, context.generator)  # 3. D_w2
+        self._positive_obs_raw, actions, self._positive_weights = self._own_positives(context)
+        self._positive_actions = torch.as_tensor(actions)
+        if c.rejection:
+            self.g2 = self._warm_start_g2(context)  # 4. g2
+        if c.warm_start:  # 5. pi_2
+            self._metrics["warm_start/bc_loss"] = clone_pi1(
+                context, self._positive_weights, c.bc_steps, c.bc_batch_size, c.learning_rate
+            )
+        if self.d1 is not None:
+            self._metrics["time/pretrain_s"] = round(time.monotonic() - started, 1)
+
+    def _fit_d1(self, context: LearnerContext) -> ExpertViewDiscriminator:
+        d1, stats = pretrained_d1(context.demonstrations, context.evolving, context.action_space,
+                                  self.config.weighting, context.generator)  # fmt: skip
+        self._metrics.update(stats)
+        return d1
+
+    def _fit_g1(self, context: LearnerContext, d1: ExpertViewDiscriminator) -> RejectionModel:
+        c = self.config
+        g1 = RejectionModel(context.demonstrations.observations.shape[1:], context.action_space,
+                            c.discriminator.hidden, c.learning_rate)  # fmt: skip
+        demos, pi1 = d1.demonstrations, d1.pi1
+        obs = torch.cat([demos.obs, pi1.obs])
+        actions = torch.cat([demos.actions, pi1.actions.to(demos.actions.dtype)])
+        targets = torch.cat([torch.ones(len(demos)), torch.zeros(len(pi1))])
+        steps = c.rejection_image_pretrain_steps if d1.image else c.rejection_pretrain_steps
+        self._fit_rejection("g1", g1, d1.logits(obs, actions), obs, actions, targets, None, steps)
+        return g1
+
+    def _own_positives(self, context: LearnerContext) -> tuple[np.ndarray, Any, torch.Tensor]:
+        """D_w2's own positives: raw ``(o_L, a)`` and their weights ``(n,)``."""
+        if self.config.positives == "demonstrations":
+            split = context.split
+            if getattr(split, "expert_indices", None) != getattr(split, "learner_indices", ()):
+                raise HoilError(
+                    f"{self.name} needs a homogeneous split (e.g. {split.family}.full), "
+                    f"not {split.name}"
+                )
+            demos = context.demonstrations
+            return demos.observations, demos.actions, torch.ones(len(demos))
+        evolving = context.evolving
+        if not self.config.importance_weights:
+            return evolving.learner_observations, evolving.actions, torch.ones(len(evolving))
+        assert self.d1 is not None
+        weights, stats = pi1_alpha(self.d1, self.config.weighting.clip)
+        self._metrics.update(stats)
+        return evolving.learner_observations, evolving.actions, weights
+
+    def _warm_start_g2(self, context: LearnerContext) -> RejectionModel:
+        """g2 on pi_1's ``(o_L, a)``, targets and labels from D_w1 and g1 on their O_E."""
+        c = self.config
+        g2 = RejectionModel((context.learner_obs_dim,), context.action_space,
+                            c.discriminator.hidden, c.learning_rate)  # fmt: skip
+        assert self.d1 is not None and self.g1 is not None
+        pi1 = self.d1.pi1
+        labels = three_way_labels(torch.sigmoid(self.d1.logits(pi1.obs, pi1.actions)),
+                                  self.g1.accept(pi1.obs, pi1.actions))  # fmt: skip
+        self._metrics.update({f"pi1/share_{n}": float((labels == v).float().mean())
+                              for n, v in (("H", 1), ("O", 0), ("N", -1))})  # fmt: skip
+        positives = self.positives()
+        d_logits = self.d2.logits(positives.obs, positives.actions)
+        self._fit_rejection("g2", g2, d_logits, positives.obs, positives.actions,
+                            (labels == H).float(), labels, c.rejection_pretrain_steps)  # fmt: skip
+        return g2
+
+    def _fit_rejection(
+        self,
+        prefix: str,
+        g: RejectionModel,
+        d_logits: torch.Tensor,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        targets: torch.Tensor,
+        labels: torch.Tensor | None,
+        steps: int,
+    ) -> None:
+        c = self.config
+        stats = g.fit(d_logits, obs, actions, targets, labels, steps, c.discriminator.batch_size,
+                      c.coverage, c.coverage_penalty, self.context.generator)  # fmt: skip
+        self._metrics.update({f"{prefix}/{k}": v for k, v in stats.items()})
+
+    # ---------------------------------------------------- Algorithm 2: a rollout
+
+    def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
+        if self.querier.active:
+            self._query(batch)
+        if self.rollouts % self.config.update_every == 0:
+            negatives = Samples(batch.obs, batch.actions, torch.ones(len(batch.obs)))
+            stats = self.d2.fit(self.positives(), negatives)
+            self._metrics.update({f"disc/{k}": v for k, v in stats.items()})
+        self.rollouts += 1
+        d = self.d2.prob(batch.obs, batch.actions)
+        self._metrics["disc/d_learner_mean"] = float(d.mean())
+        return learned_reward(d)
+
+    def _query(self, batch: RolloutBatch) -> None:
+        """Query, label the revealed views H/O/N, keep H as positives and all for g2."""
+        if not self.querier.can_ask():
+            self._metrics["queries/asked_this_rollout"] = 0
+            return
+        d2 = self.d2.prob(batch.obs, batch.actions).numpy()
+        g2 = None if self.g2 is None else self.g2.accept(batch.obs, batch.actions).numpy()
+        queried = self.querier.ask(batch, d2, g2)
+        self._metrics["queries/asked_this_rollout"] = 0 if queried is None else len(queried.picks)
+        if queried is None:
+            return
+        labels, d1 = self._labels(queried)
+        expert = labels == H
+        self._queried.add(queried.raw_obs[expert], queried.actions.numpy()[expert])
+        if self.g2 is None:  # no rejection: H means "D_w1 calls it expert"
+            self._metrics["queries/labelled_expert"] = float(expert.mean())
+            return
+        self._metrics["queries/labelled_H"] = float(expert.mean())
+        for item in zip(queried.raw_obs, queried.actions.numpy(), labels, d1, strict=True):
+            obs, action, label, d = item
+            self._g2_buffer.append((obs, action, int(label), float(d > 0.5)))
+        self._new_in_g2_buffer += len(queried.picks)
+        if self._new_in_g2_buffer >= self.config.buffer_size:
+            self._update_g2()
+
+    def _labels(self, queried: Queried) -> tuple[np.ndarray, np.ndarray]:
+        """Three-way labels ``(k,)`` of queried samples from D_w1 and g1 on their expert
+        views (without g1 every sample is accepted: H or N), and D_w1 ``(k,)``."""
+        assert self.d1 is not None
+        prepared = self.d1.prepare(queried.views)
+        d1 = torch.sigmoid(self.d1.logits(prepared, queried.actions))
+        g1 = torch.ones(len(d1)) if self.g1 is None else self.g1.accept(prepared, queried.actions)
+        return three_way_labels(d1, g1).numpy(), d1.numpy()
+
+    def _update_g2(self) -> None:
+        assert self.g2 is not None
+        obs = np.stack([o for o, *_ in self._g2_buffer])
+        normed = torch.as_tensor(self.context.normalize_learner_obs(obs), dtype=torch.float32)
+        actions = torch.as_tensor(np.stack([a for _, a, *_ in self._g2_buffer]))
+        labels = torch.tensor([label for *_, label, _ in self._g2_buffer])
+        targets = torch.tensor([t for *_, t in self._g2_buffer])
+        steps = self.config.rejection_epochs * -(-len(obs) // self.config.discriminator.batch_size)
+        d_logits = self.d2.logits(normed, actions)
+        self._fit_rejection("g2", self.g2, d_logits, normed, actions, targets, labels, steps)
+        self._new_in_g2_buffer = 0
+
+    def positives(self) -> Samples:
+        """D_w2's positives: its own (pi_1's, weighted) and the queried H samples, all
+        normalised with the policy's current statistics."""
+        obs = self.context.normalize_learner_obs(self._positive_obs_raw)
+        own = Samples(torch.as_tensor(obs, dtype=torch.float32), self._positive_actions,
+                      self._positive_weights)  # fmt: skip
+        extra = self._queried.samples(self.context.normalize_learner_obs)
+        if extra is None or len(extra) == 0:
+            return own
+        return Samples(*(torch.cat([a, b.to(a.dtype)]) for a, b in zip(own, extra, strict=True)))
+
+    # ------------------------------------------------- H/O/N labels (diagnostics)
+
+    def expert_view_labels(self, views: np.ndarray, actions: torch.Tensor) -> torch.Tensor:
+        """Three-way labels from D_w1 and g1 of raw expert views (diagnostics only;
+        without rejection models every sample is accepted)."""
+        if self.d1 is None:
+            raise HoilError(f"{self.name} has no D_w1: it offers no H/O/N labels")
+        prepared = self.d1.prepare(views)
+        d1 = torch.sigmoid(self.d1.logits(prepared, actions))
+        g1 = torch.ones_like(d1) if self.g1 is None else self.g1.accept(prepared, actions)
+        return three_way_labels(d1, g1)
+
+    def learner_view_labels(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Three-way labels from D_w2 and g2 of normalised learner observations."""
+        d2 = self.d2.prob(obs, actions)
+        g2 = torch.ones_like(d2) if self.g2 is None else self.g2.accept(obs, actions)
+        return three_way_labels(d2, g2)
+
+    # ------------------------------------------------------------------- state
+
+    def metrics(self) -> dict[str, float]:
+        return dict(self._metrics)
+
+    def state_dict(self) -> dict[str, Any]:
+        """What changes while training (D_w1 and g1 are fixed after setup, which a
+        resume repeats exactly)."""
+        state: dict[str, Any] = {
+            "rollouts": self.rollouts,
+            "metrics": dict(self._metrics),
+            "d2": self.d2.net.state_dict(),
+            "d2_optimizer": self.d2.optimizer.state_dict(),
+            "queried": self._queried.state(),
+            "g2_buffer": list(self._g2_buffer),
+            "new_in_g2_buffer": self._new_in_g2_buffer,
+        }
+        if self.g2 is not None:
+            state["g2"] = self.g2.state_dict()
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.rollouts = state["rollouts"]
+        self._metrics = dict(state["metrics"])
+        self.d2.net.load_state_dict(state["d2"])
+        self.d2.optimizer.load_state_dict(state["d2_optimizer"])
+        self._queried.load(state["queried"])
+        self._g2_buffer.clear()
+        self._g2_buffer.extend(state["g2_buffer"])
+        self._new_in_g2_buffer = state["new_in_g2_buffer"]
+        if self.g2 is not None:
+            self.g2.load_state_dict(state["g2"])
