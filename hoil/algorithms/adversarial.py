@@ -218,14 +218,14 @@ class Adversarial(Method):
 
     def _fit_g1(self, context: LearnerContext, d1: ExpertViewDiscriminator) -> RejectionModel:
         c = self.config
-        g1 = RejectionModel(context.demonstrations.observations.shape[1:], context.action_space,
-                            c.discriminator.hidden, c.learning_rate)  # fmt: skip
+        g1 = self._rejection_model(context.demonstrations.observations.shape[1:], context)
         demos, pi1 = d1.demonstrations, d1.pi1
         obs = torch.cat([demos.obs, pi1.obs])
         actions = torch.cat([demos.actions, pi1.actions.to(demos.actions.dtype)])
         targets = torch.cat([torch.ones(len(demos)), torch.zeros(len(pi1))])
         steps = c.rejection_image_pretrain_steps if d1.image else c.rejection_pretrain_steps
-        self._fit_rejection("g1", g1, d1.logits(obs, actions), obs, actions, targets, None, steps)
+        stats = g1.fit(d1.logits(obs, actions), obs, actions, targets, None, steps)
+        self._metrics.update({f"g1/{k}": v for k, v in stats.items()})
         return g1
 
     def _own_positives(self, context: LearnerContext) -> tuple[np.ndarray, Any, torch.Tensor]:
@@ -250,8 +250,7 @@ class Adversarial(Method):
     def _warm_start_g2(self, context: LearnerContext) -> RejectionModel:
         """g2 on pi_1's ``(o_L, a)``, targets and labels from D_w1 and g1 on their O_E."""
         c = self.config
-        g2 = RejectionModel((context.learner_obs_dim,), context.action_space,
-                            c.discriminator.hidden, c.learning_rate)  # fmt: skip
+        g2 = self._rejection_model((context.learner_obs_dim,), context)
         assert self.d1 is not None and self.g1 is not None
         pi1 = self.d1.pi1
         labels = three_way_labels(torch.sigmoid(self.d1.logits(pi1.obs, pi1.actions)),
@@ -260,25 +259,16 @@ class Adversarial(Method):
                               for n, v in (("H", 1), ("O", 0), ("N", -1))})  # fmt: skip
         positives = self.positives()
         d_logits = self.d2.logits(positives.obs, positives.actions)
-        self._fit_rejection("g2", g2, d_logits, positives.obs, positives.actions,
-                            (labels == H).float(), labels, c.rejection_pretrain_steps)  # fmt: skip
+        stats = g2.fit(d_logits, positives.obs, positives.actions, (labels == H).float(), labels,
+                       c.rejection_pretrain_steps)  # fmt: skip
+        self._metrics.update({f"g2/{k}": v for k, v in stats.items()})
         return g2
 
-    def _fit_rejection(
-        self,
-        prefix: str,
-        g: RejectionModel,
-        d_logits: torch.Tensor,
-        obs: torch.Tensor,
-        actions: torch.Tensor,
-        targets: torch.Tensor,
-        labels: torch.Tensor | None,
-        steps: int,
-    ) -> None:
+    def _rejection_model(self, shape: tuple[int, ...], context: LearnerContext) -> RejectionModel:
         c = self.config
-        stats = g.fit(d_logits, obs, actions, targets, labels, steps, c.discriminator.batch_size,
-                      c.coverage, c.coverage_penalty, self.context.generator)  # fmt: skip
-        self._metrics.update({f"{prefix}/{k}": v for k, v in stats.items()})
+        return RejectionModel(shape, context.action_space, c.discriminator.hidden,
+                              c.learning_rate, c.discriminator.batch_size, c.coverage,
+                              c.coverage_penalty, context.generator)  # fmt: skip
 
     # ---------------------------------------------------- Algorithm 2: a rollout
 
@@ -337,7 +327,8 @@ class Adversarial(Method):
         targets = torch.tensor([t for *_, t in self._g2_buffer])
         steps = self.config.rejection_epochs * -(-len(obs) // self.config.discriminator.batch_size)
         d_logits = self.d2.logits(normed, actions)
-        self._fit_rejection("g2", self.g2, d_logits, normed, actions, targets, labels, steps)
+        stats = self.g2.fit(d_logits, normed, actions, targets, labels, steps)
+        self._metrics.update({f"g2/{k}": v for k, v in stats.items()})
         self._new_in_g2_buffer = 0
 
     def positives(self) -> Samples:

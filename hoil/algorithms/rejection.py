@@ -86,16 +86,12 @@ def selective_loss(
 
 
 class RejectionModel:
-    """A rejection model g (g1 on O_E, g2 on O_L): a network and its optimiser.
+    """A rejection model g (g1 on O_E, g2 on O_L): a network, its optimiser, and how it
+    trains (Eq. 17 with coverage ``c`` and penalty ``lambda``, minibatches from the
+    run's generator).
 
-    ``accept`` is ``g(o, a)`` in [0, 1]; ``fit`` trains it by the selective loss
-    (Eq. 17) against a fixed discriminator's logits.
-
-    Args:
-        shape: observation shape of its view.
-        action_space: the env's action space.
-        hidden: hidden layer widths.
-        learning_rate: Adam's step size.
+    ``accept`` is ``g(o, a)`` in [0, 1]; ``fit`` trains it against a fixed
+    discriminator's logits.
     """
 
     def __init__(
@@ -104,9 +100,15 @@ class RejectionModel:
         action_space: Any,
         hidden: tuple[int, ...],
         learning_rate: float,
+        batch_size: int,
+        coverage: float,
+        penalty: float,
+        generator: torch.Generator,
     ) -> None:
         self.net = ObsActDiscriminator(shape, action_space, hidden)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=learning_rate)
+        self.batch_size, self.coverage, self.penalty = batch_size, coverage, penalty
+        self.generator = generator
 
     def accept(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """``(n,)`` acceptance probabilities of ``(obs (n, *O), actions (n, *A))``."""
@@ -120,25 +122,23 @@ class RejectionModel:
         targets: torch.Tensor,
         labels: torch.Tensor | None,
         steps: int,
-        batch_size: int,
-        coverage: float,
-        penalty: float,
-        generator: torch.Generator,
     ) -> dict[str, float]:
-        """``steps`` minibatches of Eq. 17; ``d_logits (n,)`` of the fixed discriminator on
-        the same samples. Returns the last ``loss`` and ``coverage`` (empty if no step)."""
+        """``steps`` minibatches of Eq. 17 on ``(obs (n, *O), actions (n, *A))`` with D's
+        ``targets (n,)`` and known three-way ``labels (n,)`` (or ``None``); ``d_logits
+        (n,)``: the fixed discriminator on the same samples. Returns the last ``loss``
+        and ``coverage`` (empty if no step)."""
         self.net.train()
         loss = None
         for _ in range(steps):
-            idx = torch.randint(len(obs), (batch_size,), generator=generator)
+            idx = torch.randint(len(obs), (self.batch_size,), generator=self.generator)
             accept = torch.sigmoid(self.net(obs[idx], actions[idx]))
             loss = selective_loss(
                 d_logits[idx],
                 accept,
                 targets[idx],
                 None if labels is None else labels[idx],
-                coverage,
-                penalty,
+                self.coverage,
+                self.penalty,
             )
             self.optimizer.zero_grad()
             loss.total.backward()
