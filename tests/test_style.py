@@ -31,3 +31,18 @@ def test_readme_python_examples_run():
     assert blocks, "the README has no python example"
     for block in blocks:
         exec(compile(block, "README.md", "exec"), {})
+
+
+def test_every_subpackage_is_installed():
+    """pyproject's explicit package list names every package under hoil/: a missing one
+    installs nowhere but an editable checkout (a non-editable install lost hoil.cli)."""
+    import tomllib
+
+    listed = set(
+        tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
+    found = {
+        ".".join(path.parent.relative_to(REPO).parts)
+        for path in (REPO / "hoil").rglob("__init__.py")
+    }
+    assert found <= listed, sorted(found - listed)
