@@ -2,8 +2,8 @@
 
 A run folder (see :mod:`hoil.experiments.run`) holds ``config.json`` and
 ``metrics.csv``; :func:`collect_runs` reads every one under a root. Runs that
-differ only in their seed form a *cell group*: :func:`by_group` keys them by
-(env, method, budget ratio), :func:`by_cell` also by the number of
+differ only in their seed form a *cell group*: :func:`group_by` keys them by
+(env, method, budget ratio), or also by the number of
 demonstrations (a sweep's axes). :func:`write_report` writes a sweep's
 figures and ``report.md``, whose score table gives the interquartile mean of
 the final normalised scores with 95% stratified bootstrap confidence intervals,
@@ -157,11 +157,13 @@ def _read_metrics(path: Path) -> list[dict[str, float]]:
     return rows
 
 
-def by_group(results: Iterable[RunResult]) -> dict[tuple[str, str, float], list[RunResult]]:
-    groups: dict[tuple[str, str, float], list[RunResult]] = defaultdict(list)
+def group_by(results: Iterable[RunResult], by: str = "cell") -> dict[Any, list[RunResult]]:
+    """Runs grouped by their ``cell`` (env, method, budget, demonstrations) or their
+    ``group`` (the same less the demonstrations), in key order, each sorted by seed."""
+    groups: dict[Any, list[RunResult]] = defaultdict(list)
     for result in results:
-        groups[result.group].append(result)
-    return dict(groups)
+        groups[getattr(result, by)].append(result)
+    return {k: sorted(v, key=lambda r: r.config["seed"]) for k, v in sorted(groups.items())}
 
 
 def final_scores_markdown(
@@ -181,7 +183,7 @@ def final_scores_markdown(
         env, method, budget = group
         return env, rank.get(method, len(rank)), method, budget
 
-    groups = sorted(by_group(results).items(), key=lambda kv: position(kv[0]))
+    groups = sorted(group_by(results, "group").items(), key=lambda kv: position(kv[0]))
     for (env, method, budget), runs in groups:
         runs = sorted(runs, key=lambda r: r.config["seed"])
         scores = [r.final(key) for r in runs]
@@ -204,7 +206,7 @@ def plot_mean_curves(
     """Per group, ``key`` against env steps: the mean over seeds, a band from the
     seeds' min to max (evaluations at the same steps, as runs of one config have)."""
     fig, (ax,) = new_figure()
-    for (env, method, budget), runs in sorted(by_group(results).items()):
+    for (env, method, budget), runs in group_by(results, "group").items():
         label = f"{method} b{budget:g} on {env} ({len(runs)} seeds)"
         n = min(len(r.rows) for r in runs)
         steps = [runs[0].rows[i]["step"] for i in range(n)]
@@ -225,21 +227,8 @@ Cell = tuple[str, str, float, int]
 HON_REGIONS = ("H", "O", "N")
 
 
-def by_cell(results: Iterable[RunResult]) -> dict[Cell, list[RunResult]]:
-    """Runs grouped by :attr:`RunResult.cell`, each group sorted by seed."""
-    groups: dict[Cell, list[RunResult]] = defaultdict(list)
-    for result in results:
-        groups[result.cell].append(result)
-    return {k: sorted(v, key=lambda r: r.config["seed"]) for k, v in sorted(groups.items())}
-
-
 def _budget_label(budget: float) -> str:
     return "inf" if math.isinf(budget) else f"{budget:g}"
-
-
-def algorithm_label(method: str, budget: float, demos: int) -> str:
-    """``iwre b0.25 d20``: a method at one budget and number of demonstrations."""
-    return f"{method} b{_budget_label(budget)} d{demos}"
 
 
 def score_table(
@@ -256,7 +245,7 @@ def score_table(
     from rliable import metrics
 
     per_algorithm: dict[tuple[str, float, int], dict[str, list[float]]] = defaultdict(dict)
-    for (env, method, budget, demos), runs in by_cell(results).items():
+    for (env, method, budget, demos), runs in group_by(results).items():
         scores = [r.final(key) for r in runs if key in r.rows[-1]]
         scores = [s for s in scores if not math.isnan(s)]
         if scores:
@@ -304,7 +293,7 @@ def query_efficiency(
     under the final ``key`` (mean over seeds) against the budget ratio, by the
     trapezoid rule over the budget ratios the sweep ran."""
     curves: dict[tuple[str, str, int], dict[float, float]] = defaultdict(dict)
-    for (env, method, budget, demos), runs in by_cell(results).items():
+    for (env, method, budget, demos), runs in group_by(results).items():
         if not math.isinf(budget):
             curves[(env, method, demos)][budget] = statistics.fmean(r.final(key) for r in runs)
     return [
@@ -353,7 +342,7 @@ def plot_env_curves(
     varying, paths = _varying(results), []
     for env in sorted({r.cell[0] for r in results}):
         fig, (ax,) = new_figure()
-        for (e, method, budget, demos), runs in by_cell(results).items():
+        for (e, method, budget, demos), runs in group_by(results).items():
             if e != env:
                 continue
             n = min(len(r.rows) for r in runs)
@@ -377,7 +366,7 @@ def plot_final_against(
     varying, paths = _varying(results), []
     for env in sorted({r.cell[0] for r in results}):
         lines: dict[tuple[str, float], dict[float, list[float]]] = defaultdict(dict)
-        for cell, runs in by_cell(results).items():
+        for cell, runs in group_by(results).items():
             if cell[0] == env and not math.isinf(cell[index]):
                 lines[(cell[1], cell[other])][cell[index]] = [r.final(key) for r in runs]
         lines = {k: v for k, v in lines.items() if len(v) >= 2}
@@ -407,7 +396,7 @@ def plot_hon_curves(results: Sequence[RunResult], out: Path) -> list[Path]:
     varying, paths = _varying(results), []
     for env in sorted({r.cell[0] for r in logged}):
         fig, axes = new_figure(len(HON_REGIONS))
-        for (e, method, budget, demos), runs in by_cell(logged).items():
+        for (e, method, budget, demos), runs in group_by(logged).items():
             if e != env:
                 continue
             n = min(len(r.rows) for r in runs)
@@ -470,7 +459,7 @@ def cells_markdown(results: Sequence[RunResult]) -> str:
         "| normalised (mean) | queries used (mean) | wall min (mean) |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for (env, method, budget, demos), runs in by_cell(results).items():
+    for (env, method, budget, demos), runs in group_by(results).items():
         returns = [r.final("eval/return_mean") for r in runs]
         normalised = [r.rows[-1].get("eval/normalised", math.nan) for r in runs]
         queries = statistics.fmean(r.rows[-1].get("oracle/queries_used", math.nan) for r in runs)
@@ -528,7 +517,7 @@ def write_report(root: Path, out: Path | None = None, reps: int = 10_000) -> lis
     text = [
         f"# Sweep report: {root.name}",
         "",
-        f"{len(results)} finished runs in {len(by_cell(results))} cell groups (seeds pooled)"
+        f"{len(results)} finished runs in {len(group_by(results))} cell groups (seeds pooled)"
         + (
             f"; {len(every) - len(results)} unfinished runs left out."
             if len(every) > len(results)
