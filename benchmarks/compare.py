@@ -47,7 +47,7 @@ def _final_policy_lengths(runs: list, episodes: int) -> dict[Path, str]:
 
     from stable_baselines3 import PPO
 
-    from hoil.experiments.run import EVAL_MAX_STEPS, EVAL_SEED
+    from hoil.experiments.run import EVAL_SEED
     from hoil.zoo.acting import evaluate_episodes
 
     out = {}
@@ -60,7 +60,7 @@ def _final_policy_lengths(runs: list, episodes: int) -> dict[Path, str]:
             return model.predict(normaliser.normalize_obs(obs), deterministic=True)[0]
 
         returns, lengths = evaluate_episodes(
-            act, r.config["env"], "learner", episodes, EVAL_SEED, EVAL_MAX_STEPS
+            act, r.config["env"], "learner", episodes, EVAL_SEED, r.config.get("eval_max_steps")
         )
         out[r.folder] = ", ".join(f"{g:.0f} ({n})" for g, n in zip(returns, lengths, strict=True))
     return out

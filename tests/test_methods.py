@@ -51,12 +51,12 @@ def test_method_runs_within_budget(
     config = RunConfig(
         env=env, method=method, method_options=QUICK[method], budget_ratio=BUDGET.get(method, 0.25),
         steps=steps, seed=0, demos=2, evolving=2, expert=str(policy), pi1=str(policy),
-        segment_steps=1024, eval_episodes=1, ppo=PPOConfig(n_envs=2, n_steps=256, batch_size=128,
-        n_epochs=1),
+        segment_steps=1024, eval_episodes=1,
+        eval_max_steps=300 if env.startswith("Qbert") else None,
+        ppo=PPOConfig(n_envs=2, n_steps=256, batch_size=128, n_epochs=1),
     )  # fmt: skip
-    if env.startswith("Qbert"):  # short episodes: 2 x 200 steps of data, evaluation capped
+    if env.startswith("Qbert"):  # short episodes: 2 x 200 steps of data (evaluation: 300)
         monkeypatch.setattr("hoil.data.datasets.ATARI_MAX_EPISODE_STEPS", 200)
-        monkeypatch.setattr("hoil.experiments.run.EVAL_MAX_STEPS", 300)
     rows = Run(config, tmp_path / "run", log=lambda _: None).train()
     last = rows[-1]
     assert last["oracle/queries_used"] <= last["oracle/queries_allowed"]

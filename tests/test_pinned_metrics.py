@@ -61,7 +61,6 @@ def short_run(method: str, root: Path, monkeypatch: pytest.MonkeyPatch) -> list[
     """Two 512-step segments of ``method`` on Hopper (``Hopper.full`` for the homogeneous
     GAIL), random zoo policies as expert and pi_1; its metric rows without time columns."""
     monkeypatch.setenv("HOIL_CACHE", str(root))
-    monkeypatch.setattr("hoil.experiments.run.EVAL_MAX_STEPS", 100)
     env = "Hopper.full-v5" if method == "gail-homogeneous" else "Hopper-v5"
     expert, pi1 = root / "expert.npz", root / "pi1.npz"
     random_zoo_policy(env, "state", seed=1).save(expert)
@@ -70,6 +69,7 @@ def short_run(method: str, root: Path, monkeypatch: pytest.MonkeyPatch) -> list[
         env=env, method=method, method_options=OPTIONS[method],
         budget_ratio=float("inf") if method == "lbc" else 0.25, steps=1024, seed=0, demos=2,
         evolving=2, expert=str(expert), pi1=str(pi1), segment_steps=512, eval_episodes=1,
+        eval_max_steps=100,
         ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
     )  # fmt: skip
     Run(config, root / "run", log=lambda _: None).train()

@@ -4,12 +4,9 @@ types (integers in range, seeds, thread counts, names) and ``--option KEY=VALUE`
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import re
-from typing import Any, NoReturn
-
-from hoil.errors import HoilError
+from typing import NoReturn
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -45,35 +42,3 @@ _threads = _int_at_least(
     1, "positive", 4 * (os.cpu_count() or 1), " (4 per CPU core of this machine)"
 )
 _reps = _int_at_least(1, "positive", 1_000_000)  # 10^8 resamples take minutes
-
-
-def _options(pairs: list[str]) -> dict[str, Any]:
-    """``["weighting.pretrain_steps=50", ...]`` -> nested dict (values as JSON, else text).
-
-    A key given twice, or both as a value and as a group (``update_every=1`` and
-    ``update_every.x=2``), is an error; the values' types and ranges are the
-    method's to check (:func:`~hoil.algorithms.registry.validate_method_options`)."""
-    options: dict[str, Any] = {}
-    for pair in pairs:
-        key, sep, text = pair.partition("=")
-        parts = key.split(".")
-        if not sep or not all(part.strip() for part in parts):
-            raise HoilError(f"--option expects KEY=VALUE (KEY like a.b), got {pair!r}")
-        try:
-            value = json.loads(text)
-        except ValueError:
-            value = text
-        node = options
-        for depth, part in enumerate(parts[:-1]):
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise HoilError(
-                    f"--option {pair!r}: {'.'.join(parts[: depth + 1])} was given a value, "
-                    "so it has no sub-options"
-                )
-        if isinstance(node.get(parts[-1]), dict):
-            raise HoilError(f"--option {pair!r}: {key} already has sub-options ({key}.KEY=...)")
-        if parts[-1] in node:
-            raise HoilError(f"--option {key} given twice (the second: {pair!r})")
-        node[parts[-1]] = value
-    return options

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from hoil.cli.parsing import _positive_int
+from hoil.config import merged, parse_assignments
 from hoil.errors import HoilError
 
 _GRID_LISTS = ("envs", "methods", "budget_ratios", "demos", "seeds")
@@ -50,6 +51,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     sweep.add_argument("--pi1", help="pi1, mixture:DELTA or a policy .npz")
     sweep.add_argument("--diagnostics", action="store_true", default=None,
                        help="log IWRE's H/O/N curves")  # fmt: skip
+    sweep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="any run setting for every cell, as for hoil train "
+                       "(ppo.learning_rate=1e-4; repeatable; over a file's settings)")  # fmt: skip
     sweep.add_argument("--out", type=Path, help="sweep folder (default: the cache's sweeps/)")
     sweep.add_argument("--workers", type=_positive_int, help="local workers (default: cores)")
     sweep.add_argument("--backend", choices=["local", "ray"], default="local")
@@ -77,6 +81,9 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     grid, label = build_grid(args.preset, args.scale, args.config, overrides)
+    if args.set:
+        settings = merged(grid.settings, parse_assignments(args.set, "--set"))
+        grid = grid.updated({"settings": settings}, "--set")
     for method, options in grid.method_options.items():  # also those of methods not run
         try:
             validate_method_options(method, options)

@@ -7,10 +7,12 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
-from hoil.cli.parsing import _name, _options, _positive_int, _seed, _threads
+from hoil.cli.parsing import _name, _positive_int, _seed, _threads
+from hoil.config import parse_assignments
 from hoil.errors import HoilError
 
 
@@ -27,6 +29,14 @@ def register(commands: argparse._SubParsersAction) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="method option, e.g. update_every=1 or weighting.pretrain_steps=500 (repeatable)",
+    )
+    train.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any run setting, over the flags: ppo.learning_rate=1e-4, eval_max_steps=500, "
+        "method_options.update_every=1 (repeatable; the keys of a run's config.json)",
     )
     train.add_argument("--budget-ratio", default="0.25", help="queries per env step ('inf')")
     train.add_argument("--max-queries", default=None, help="absolute cap on the queries")
@@ -69,7 +79,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
     from hoil.oracle import Budget
     from hoil.paths import cache_dir
 
-    options = _options(args.option)
+    options = parse_assignments(args.option, "--option")
     validate_method_options(args.method, options)
     budget = Budget.parse(args.budget_ratio, args.max_queries)
     torch.set_num_threads(args.threads)
@@ -90,8 +100,9 @@ def _cmd_train(args: argparse.Namespace) -> None:
         diagnostics=args.diagnostics,
         ppo=PPOConfig(n_envs=args.n_envs),
         device=_device(args.device),
-    )
-    name = f"{config.method}-{config.to_dict()['env']}-b{args.budget_ratio}-seed{config.seed}"
+    ).overridden(parse_assignments(args.set, "--set"))
+    ratio = "inf" if math.isinf(config.budget_ratio) else f"{config.budget_ratio:g}"
+    name = f"{config.method}-{config.to_dict()['env']}-b{ratio}-seed{config.seed}"
     out = args.out or cache_dir() / "runs" / name
     show = sys.stderr.isatty() if args.progress is None else args.progress
     rows = Run(config, out, progress=show).train(resume=args.resume)

@@ -56,6 +56,10 @@ class SweepGrid:
     diagnostics: bool = False
     method_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Per method, overrides of its config: ``{"iwre": {"update_every": 1}}``."""
+    settings: dict[str, Any] = field(default_factory=dict)
+    """Any other run setting, for every cell (the keys of a run's ``config.json``,
+    nested: ``{"ppo": {"learning_rate": 1e-4}, "eval_max_steps": 500}``), applied over
+    the fields above by :meth:`hoil.experiments.run.RunConfig.overridden`."""
 
     # ------------------------------------------------------------ building
 
@@ -107,6 +111,8 @@ class SweepGrid:
         out["budget_ratios"] = ["inf" if math.isinf(b) else b for b in self.budget_ratios]
         for axis in _AXES:
             out[axis] = list(out[axis])
+        if not out["settings"]:  # the grids of sweeps from before settings existed
+            del out["settings"]
         return out
 
     # ----------------------------------------------------------- expanding
@@ -151,7 +157,7 @@ class SweepGrid:
                                 eval_episodes=self.eval_episodes,
                                 diagnostics=self.diagnostics,
                                 ppo=PPOConfig(n_envs=self.n_envs),
-                            )
+                            ).overridden(self.settings, "settings")
                             cells[name] = Cell(name, config)
         if not cells:
             raise HoilError("the sweep grid is empty (an axis has no values)")
@@ -185,6 +191,10 @@ def _parse_field(key: str, value: Any, where: str) -> Any:
         if not isinstance(value, bool):
             raise HoilError(f"{where}: expected true or false, got {value!r}")
         return value
+    if key == "settings":  # its values are checked against RunConfig as the cells are made
+        if not isinstance(value, dict):
+            raise HoilError(f"{where}: expected a table of run settings, got {value!r}")
+        return dict(value)
     if not isinstance(value, dict) or not all(isinstance(v, dict) for v in value.values()):
         raise HoilError(f"{where}: expected a table of method -> options, got {value!r}")
     return {str(k): dict(v) for k, v in value.items()}  # method_options

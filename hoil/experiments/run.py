@@ -44,7 +44,7 @@ import random
 import sys
 import time
 from collections import deque
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +65,7 @@ from stable_baselines3.common.logger import (
 
 from hoil.algorithms.core import PPOConfig, build_learner
 from hoil.algorithms.registry import make_method, validate_method_options
+from hoil.config import build_config
 from hoil.data.datasets import load_demonstrations, load_evolving
 from hoil.errors import HoilError
 from hoil.io import atomic_write, atomic_write_text
@@ -75,8 +76,6 @@ from hoil.zoo.acting import evaluate_episodes
 
 EVAL_SEED = 3_000_000
 """Evaluation episodes start from seeds EVAL_SEED + i (the zoo used 1e6 and 2e6)."""
-EVAL_MAX_STEPS: int | None = None
-"""Cap on an evaluation episode's steps (``None``: the env's own limit)."""
 SB3_WALL_TIME = ("time/fps", "time/time_elapsed")
 """The columns of ``sb3/progress.csv`` that measure wall time (the others repeat)."""
 
@@ -105,6 +104,8 @@ class RunConfig:
     segment_steps: int = 50_000
     """Env steps between evaluations and checkpoints (rounded up to whole rollouts)."""
     eval_episodes: int = 10
+    eval_max_steps: int | None = None
+    """Cap on an evaluation episode's steps (``None``: the env's own limit)."""
     diagnostics: bool = False
     """Log IWRE's H/O/N curves (privileged: evaluation harness only, see
     :mod:`hoil.experiments.diagnostics`)."""
@@ -144,16 +145,14 @@ class RunConfig:
         return out
 
     @classmethod
-    def from_dict(cls, raw: dict[str, Any]) -> RunConfig:
-        raw = dict(raw)
-        ppo = dict(raw.pop("ppo", {}))
-        if "net_arch" in ppo:
-            ppo["net_arch"] = tuple(ppo["net_arch"])
-        known = {f.name for f in fields(cls)}
-        unknown = set(raw) - known
-        if unknown:
-            raise HoilError(f"unknown run config keys: {', '.join(sorted(unknown))}")
-        return cls(**raw, ppo=PPOConfig(**ppo))
+    def from_dict(cls, raw: dict[str, Any], where: str = "run config") -> RunConfig:
+        """A config from plain values (a run's ``config.json``, a file), each checked
+        against its field (see :mod:`hoil.config`)."""
+        return build_config(cls, raw, where)
+
+    def overridden(self, overrides: dict[str, Any], where: str = "--set") -> RunConfig:
+        """This config with the nested ``overrides`` in place (``{"ppo": {"n_envs": 4}}``)."""
+        return build_config(type(self), overrides, where, base=self) if overrides else self
 
 
 def check_ppo_config(ppo: PPOConfig) -> None:
@@ -644,7 +643,12 @@ class Run:
             return actions
 
         returns, lengths = evaluate_episodes(
-            act, self.split, "learner", self.config.eval_episodes, EVAL_SEED, EVAL_MAX_STEPS
+            act,
+            self.split,
+            "learner",
+            self.config.eval_episodes,
+            EVAL_SEED,
+            self.config.eval_max_steps,
         )
         row = {
             "eval/return_mean": float(returns.mean()),
@@ -658,7 +662,7 @@ class Run:
         if self.config.diagnostics:
             from hoil.experiments.diagnostics import iwre_hon, rollout_both_views
 
-            views = rollout_both_views(self.split, act, 2, EVAL_SEED, EVAL_MAX_STEPS)
+            views = rollout_both_views(self.split, act, 2, EVAL_SEED, self.config.eval_max_steps)
             row.update(iwre_hon(self.method, venv.normalize_obs, views))
         return row
 

@@ -1,0 +1,107 @@
+"""One override mechanism for every setting: run configs, sweep settings, method options."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from hoil.config import build_config, merged, parse_assignments
+from hoil.errors import HoilError, OptionError
+from hoil.experiments.grid import SweepGrid
+from hoil.experiments.run import RunConfig
+
+
+def test_assignments_nest_and_read_json_values():
+    parsed = parse_assignments(
+        ["ppo.learning_rate=1e-4", "ppo.net_arch=[32, 32]", "diagnostics=true", "env=Swimmer"]
+    )
+    assert parsed == {
+        "ppo": {"learning_rate": 1e-4, "net_arch": [32, 32]},
+        "diagnostics": True,
+        "env": "Swimmer",
+    }
+
+
+@pytest.mark.parametrize(
+    ("pairs", "match"),
+    [
+        (["a=1", "a=2"], "given twice"),
+        (["a=1", "a.b=2"], "was given a value"),
+        (["a.b=1", "a=2"], "already has sub-options"),
+        (["novalue"], "expects KEY=VALUE"),
+        (["a..b=1"], "expects KEY=VALUE"),
+    ],
+)
+def test_bad_assignments_are_one_line_errors(pairs, match):
+    with pytest.raises(OptionError, match=match):
+        parse_assignments(pairs)
+
+
+def test_a_run_config_takes_any_setting_by_its_key():
+    base = RunConfig(method="iw")
+    changed = base.overridden(
+        parse_assignments(
+            [
+                "ppo.learning_rate=1e-4",
+                "eval_max_steps=500",
+                "budget_ratio=inf",
+                "method_options.update_every=1",
+                "max_queries=none",
+            ]
+        )
+    )
+    assert changed.ppo.learning_rate == 1e-4 and changed.ppo.n_envs == base.ppo.n_envs
+    assert changed.eval_max_steps == 500 and math.isinf(changed.budget_ratio)
+    assert changed.method_options == {"update_every": 1} and changed.max_queries is None
+    again = RunConfig.from_dict(json.loads(json.dumps(changed.to_dict())))  # as config.json
+    assert again.to_dict() == changed.to_dict()
+
+
+@pytest.mark.parametrize(
+    ("pairs", "match"),
+    [
+        (["ppo.learning_rate=abc"], "ppo.learning_rate: expected a number"),
+        (["ppo.nope=1"], "unknown option 'nope'"),
+        (["eval_max_steps=1e309"], "expected an integer"),
+        (["budget_ratio=1e309"], "budget_ratio: expected a number"),
+        (["ppo.n_envs=0"], "n_envs must be a positive integer"),
+        (["method_options.update_every=0"], "update_every"),
+        (["ppo=3"], "is a group of options"),
+        (["steps.x=1"], "takes a value, not sub-options"),
+    ],
+)
+def test_a_bad_setting_is_refused_by_its_field(pairs, match):
+    with pytest.raises(HoilError, match=match) as err:
+        RunConfig().overridden(parse_assignments(pairs))
+    assert "\n" not in str(err.value)
+
+
+def test_a_sweeps_settings_reach_every_cell_and_old_grids_keep_their_record():
+    grid = SweepGrid.from_dict(
+        {"methods": ["gail", "lbc"], "steps": 1024, "settings": {"ppo": {"learning_rate": 1e-4}}}
+    )
+    cells = grid.cells()
+    assert len(cells) == 2 and {c.config.ppo.learning_rate for c in cells} == {1e-4}
+    assert "settings" in grid.to_dict()
+    assert "settings" not in SweepGrid().to_dict()  # sweeps recorded before settings existed
+    bad = SweepGrid.from_dict({"settings": {"ppo": {"gamma": 2}}})
+    with pytest.raises(HoilError, match="gamma"):
+        bad.cells()
+
+
+def test_merged_merges_nested_tables():
+    assert merged({"ppo": {"a": 1, "b": 2}, "x": 1}, {"ppo": {"b": 3}, "y": 2}) == {
+        "ppo": {"a": 1, "b": 3},
+        "x": 1,
+        "y": 2,
+    }
+
+
+def test_presets_are_bases_not_defaults():
+    from hoil.algorithms.adversarial import PRESETS, AdversarialConfig
+
+    iw = build_config(AdversarialConfig, {"update_every": 1}, "iw", base=PRESETS["iw"])
+    assert iw.update_every == 1 and iw.importance_weights and not iw.rejection
+    assert iw.strategy == "none"  # the preset's, not the dataclass's rejection-guided
