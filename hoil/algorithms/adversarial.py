@@ -42,7 +42,6 @@ and a budget of 0 this is GAIL to the last digit (a test checks it).
 from __future__ import annotations
 
 import time
-from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -50,11 +49,11 @@ import numpy as np
 import torch
 
 from hoil.algorithms.bc import clone_pi1
+from hoil.algorithms.buffers import FifoBuffer
 from hoil.algorithms.core import LearnerContext, Method, learned_reward
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.options import check_option_ranges
-from hoil.algorithms.queried import QueriedPositives
 from hoil.algorithms.queries import STRATEGIES, Queried, Querier
 from hoil.algorithms.rejection import H, RejectionModel, three_way_labels
 from hoil.algorithms.rollout import RolloutBatch
@@ -187,10 +186,9 @@ class Adversarial(Method):
                 f"{self.name}: rejection-guided queries need the rejection models; "
                 "set rejection=true or choose another strategy"
             )
-        self._queried = QueriedPositives(c.buffer_size)
-        self._g2_buffer: deque[tuple[np.ndarray, np.ndarray, int, float]] = deque(
-            maxlen=c.buffer_size
-        )
+        # raw o_L: each use normalises them with the policy's current statistics
+        self._queried = FifoBuffer(c.buffer_size, ("obs", "actions"))  # H: D_w2's positives
+        self._g2_buffer = FifoBuffer(c.buffer_size, ("obs", "actions", "labels", "targets"))
         self._new_in_g2_buffer = 0
         if self.offers_hon_labels(context.oracle.budget):
             self.d1 = self._fit_d1(context)  # 1. D_w1 (Eq. 5)
@@ -297,14 +295,14 @@ class Adversarial(Method):
             return
         labels, d1 = self._labels(queried)
         expert = labels == H
-        self._queried.add(queried.raw_obs[expert], queried.actions.numpy()[expert])
+        actions = queried.actions.numpy()
+        self._queried.add(obs=queried.raw_obs[expert], actions=actions[expert])
         if self.g2 is None:  # no rejection: H means "D_w1 calls it expert"
             self._metrics["queries/labelled_expert"] = float(expert.mean())
             return
         self._metrics["queries/labelled_H"] = float(expert.mean())
-        for item in zip(queried.raw_obs, queried.actions.numpy(), labels, d1, strict=True):
-            obs, action, label, d = item
-            self._g2_buffer.append((obs, action, int(label), float(d > 0.5)))
+        self._g2_buffer.add(obs=queried.raw_obs, actions=actions, labels=labels,
+                            targets=(d1 > 0.5).astype(np.float32))  # fmt: skip
         self._new_in_g2_buffer += len(queried.picks)
         if self._new_in_g2_buffer >= self.config.buffer_size:
             self._update_g2()
@@ -320,14 +318,14 @@ class Adversarial(Method):
 
     def _update_g2(self) -> None:
         assert self.g2 is not None
-        obs = np.stack([o for o, *_ in self._g2_buffer])
-        normed = torch.as_tensor(self.context.normalize_learner_obs(obs), dtype=torch.float32)
-        actions = torch.as_tensor(np.stack([a for _, a, *_ in self._g2_buffer]))
-        labels = torch.tensor([label for *_, label, _ in self._g2_buffer])
-        targets = torch.tensor([t for *_, t in self._g2_buffer])
+        held = self._g2_buffer.arrays()
+        obs = self.context.normalize_learner_obs(held["obs"])
+        normed = torch.as_tensor(obs, dtype=torch.float32)
+        actions = torch.as_tensor(held["actions"])
         steps = self.config.rejection_epochs * -(-len(obs) // self.config.discriminator.batch_size)
         d_logits = self.d2.logits(normed, actions)
-        stats = self.g2.fit(d_logits, normed, actions, targets, labels, steps)
+        stats = self.g2.fit(d_logits, normed, actions, torch.as_tensor(held["targets"]),
+                            torch.as_tensor(held["labels"]), steps)  # fmt: skip
         self._metrics.update({f"g2/{k}": v for k, v in stats.items()})
         self._new_in_g2_buffer = 0
 
@@ -337,9 +335,12 @@ class Adversarial(Method):
         obs = self.context.normalize_learner_obs(self._positive_obs_raw)
         own = Samples(torch.as_tensor(obs, dtype=torch.float32), self._positive_actions,
                       self._positive_weights)  # fmt: skip
-        extra = self._queried.samples(self.context.normalize_learner_obs)
-        if extra is None or len(extra) == 0:
+        if not len(self._queried):
             return own
+        queried = self._queried.arrays()
+        obs = self.context.normalize_learner_obs(queried["obs"])
+        extra = Samples(torch.as_tensor(obs, dtype=torch.float32),
+                        torch.as_tensor(queried["actions"]), torch.ones(len(obs)))  # fmt: skip
         return Samples(*(torch.cat([a, b.to(a.dtype)]) for a, b in zip(own, extra, strict=True)))
 
     # ------------------------------------------------- H/O/N labels (diagnostics)
@@ -374,7 +375,7 @@ class Adversarial(Method):
             "d2": self.d2.net.state_dict(),
             "d2_optimizer": self.d2.optimizer.state_dict(),
             "queried": self._queried.state(),
-            "g2_buffer": list(self._g2_buffer),
+            "g2_buffer": self._g2_buffer.state(),
             "new_in_g2_buffer": self._new_in_g2_buffer,
         }
         if self.g2 is not None:
@@ -387,8 +388,7 @@ class Adversarial(Method):
         self.d2.net.load_state_dict(state["d2"])
         self.d2.optimizer.load_state_dict(state["d2_optimizer"])
         self._queried.load(state["queried"])
-        self._g2_buffer.clear()
-        self._g2_buffer.extend(state["g2_buffer"])
+        self._g2_buffer.load(state["g2_buffer"])
         self._new_in_g2_buffer = state["new_in_g2_buffer"]
         if self.g2 is not None:
             self.g2.load_state_dict(state["g2"])

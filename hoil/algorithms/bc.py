@@ -20,6 +20,7 @@ import torch
 from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.rollout import RolloutBatch
+from hoil.algorithms.training import fit_minibatches
 from hoil.algorithms.weighting import WeightingConfig, pi1_alpha, pretrained_d1
 
 
@@ -39,19 +40,17 @@ def behaviour_clone(
     ``(n, *A)``; ``weights``: ``(n,)``. Only the actor's parameters move (the
     value head's loss is not part of it).
     """
-    optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
-    policy.set_training_mode(True)
-    loss = torch.tensor(float("nan"))
-    for _ in range(steps):
-        idx = torch.randint(len(obs), (batch_size,), generator=generator)
+
+    def loss_of(idx: torch.Tensor) -> torch.Tensor:
         _, log_prob, _ = policy.evaluate_actions(obs[idx], actions[idx])
         w = weights[idx]
-        loss = -(w * log_prob).sum() / w.sum().clamp_min(1e-8)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
+        return -(w * log_prob).sum() / w.sum().clamp_min(1e-8)
+
+    optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+    policy.set_training_mode(True)
+    loss = fit_minibatches(optimizer, loss_of, len(obs), batch_size, steps, generator)
     policy.set_training_mode(False)
-    return float(loss.detach())
+    return float("nan") if loss is None else float(loss.detach())
 
 
 def clone_pi1(

@@ -17,6 +17,7 @@ from torch import nn
 
 from hoil.algorithms.nets import ObsActDiscriminator, batched_logits
 from hoil.algorithms.options import check_option_ranges
+from hoil.algorithms.training import descend
 
 
 class Samples(NamedTuple):
@@ -104,9 +105,7 @@ class DiscriminatorTrainer:
                     logits_neg, torch.zeros_like(logits_neg), weight=negatives.weights[neg]
                 )
             ) / 2
-            self.optimizer.zero_grad()
-            loss.backward()
-            self.optimizer.step()
+            descend(self.optimizer, loss)
             losses.append(loss.detach())
         acc_pos = (self.prob(positives.obs, positives.actions) > 0.5).float().mean()
         acc_neg = (self.prob(negatives.obs, negatives.actions) <= 0.5).float().mean()

@@ -41,6 +41,7 @@ from hoil.algorithms.nets import (
 )
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.paired import PairedViewConfig, PairedViewMethod
+from hoil.algorithms.training import descend
 
 bce = nn.functional.binary_cross_entropy_with_logits
 
@@ -123,17 +124,13 @@ class GAMA(PairedViewMethod):
                                nets.d1(phi_pi1, self.pi1_actions[pi1])])  # fmt: skip
         d1_loss = (bce(positives, torch.ones_like(positives))
                    + bce(negatives, torch.zeros_like(negatives))) / 2  # fmt: skip
-        self.d1_optimizer.zero_grad()
-        d1_loss.backward()
-        self.d1_optimizer.step()
+        descend(self.d1_optimizer, d1_loss)
 
         # A: the demonstrations' features are real, mapped learner samples fake
         real = nets.map_critic(phi_demo.detach()).squeeze(-1)
         fake = nets.map_critic(mapped).squeeze(-1)
         critic_loss = (bce(real, torch.ones_like(real)) + bce(fake, torch.zeros_like(fake))) / 2
-        self.critic_optimizer.zero_grad()
-        critic_loss.backward()
-        self.critic_optimizer.step()
+        descend(self.critic_optimizer, critic_loss)
 
         # M: paired regression plus fooling A
         views, paired_obs = self.paired_batch()
@@ -143,9 +140,7 @@ class GAMA(PairedViewMethod):
         fooled = nets.map_critic(nets.map(learner_obs[own])).squeeze(-1)
         adversarial = bce(fooled, torch.ones_like(fooled))
         map_loss = paired + self.config.adversarial_weight * adversarial
-        self.map_optimizer.zero_grad()
-        map_loss.backward()
-        self.map_optimizer.step()
+        descend(self.map_optimizer, map_loss)
         nets.eval()
         return {
             "disc/loss": float(d1_loss.detach()),

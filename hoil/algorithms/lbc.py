@@ -22,10 +22,12 @@ from gymnasium import spaces
 from torch import nn
 
 from hoil.algorithms.bc import behaviour_clone
+from hoil.algorithms.buffers import FifoBuffer
 from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.nets import FrameEncoder, is_image, mlp
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.rollout import RolloutBatch
+from hoil.algorithms.training import fit_minibatches
 from hoil.errors import BudgetError
 
 
@@ -94,43 +96,38 @@ class LBC(Method):
             self.std = torch.as_tensor(demos.observations.std(0) + 1e-8, dtype=torch.float32)
         self.teacher = ExpertViewPolicy(shape, context.action_space)
         self._fit_teacher(torch.as_tensor(demos.observations), torch.as_tensor(demos.actions))
-        self._obs = np.zeros((0, context.learner_obs_dim))
-        self._labels = np.zeros((0, *context.action_space.shape))
+        self._labelled = FifoBuffer(self.config.aggregate, ("obs", "labels"))
 
     def _prepare(self, views: torch.Tensor) -> torch.Tensor:
         return views if self.image else (views.float() - self.mean) / self.std
 
     def _fit_teacher(self, views: torch.Tensor, actions: torch.Tensor) -> None:
-        optimizer = torch.optim.Adam(self.teacher.parameters(), lr=self.config.learning_rate)
-        g = self.context.generator
-        loss = torch.tensor(float("nan"))
-        for _ in range(self.config.teacher_steps):
-            idx = torch.randint(len(views), (self.config.batch_size,), generator=g)
+        def loss_of(idx: torch.Tensor) -> torch.Tensor:
             out = self.teacher(self._prepare(views[idx]))
             if self.teacher.discrete:
-                loss = nn.functional.cross_entropy(out, actions[idx].long())
-            else:
-                loss = nn.functional.mse_loss(out, actions[idx].float())
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-        self._metrics["lbc/teacher_loss"] = float(loss.detach())
+                return nn.functional.cross_entropy(out, actions[idx].long())
+            return nn.functional.mse_loss(out, actions[idx].float())
+
+        c = self.config
+        optimizer = torch.optim.Adam(self.teacher.parameters(), lr=c.learning_rate)
+        loss = fit_minibatches(
+            optimizer, loss_of, len(views), c.batch_size, c.teacher_steps, self.context.generator
+        )
+        self._metrics["lbc/teacher_loss"] = float("nan") if loss is None else float(loss.detach())
 
     def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
         views = torch.as_tensor(self.context.oracle.reveal(batch.keys))
         labels = self.teacher.act(self._prepare(views)).numpy()
         raw = self.context.unnormalize_learner_obs(batch.obs.numpy()).reshape(len(labels), -1)
-        keep = self.config.aggregate
-        self._obs = np.concatenate([self._obs, raw])[-keep:]
-        self._labels = np.concatenate(
-            [self._labels, labels.reshape(len(labels), *self._labels.shape[1:])]
-        )[-keep:]
-        obs, acts = self._obs, self._labels
-        normed = torch.as_tensor(self.context.normalize_learner_obs(obs), dtype=torch.float32)
+        labels = labels.reshape(len(labels), *self.context.action_space.shape)
+        # float64 rows, as the aggregate has always held (the student clones float64 labels)
+        self._labelled.add(obs=raw.astype(np.float64), labels=labels.astype(np.float64))
+        data = self._labelled.arrays()
+        obs = self.context.normalize_learner_obs(data["obs"])
         self._metrics["lbc/student_loss"] = behaviour_clone(
             self.context.policy,
-            normed,
-            torch.as_tensor(acts),
+            torch.as_tensor(obs, dtype=torch.float32),
+            torch.as_tensor(data["labels"]),
             torch.ones(len(obs)),
             self.config.student_steps,
             self.config.batch_size,
@@ -144,10 +141,10 @@ class LBC(Method):
         return dict(self._metrics)
 
     def state_dict(self) -> dict[str, Any]:
-        return {"teacher": self.teacher.state_dict(), "obs": self._obs, "labels": self._labels,
+        return {"teacher": self.teacher.state_dict(), "labelled": self._labelled.state(),
                 "metrics": dict(self._metrics)}  # fmt: skip
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.teacher.load_state_dict(state["teacher"])
-        self._obs, self._labels = state["obs"], state["labels"]
+        self._labelled.load(state["labelled"])
         self._metrics = dict(state["metrics"])

@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from hoil.algorithms.buffers import FifoBuffer
 from hoil.algorithms.core import LearnerContext, Method, learned_reward
 from hoil.algorithms.options import check_option_ranges
-from hoil.algorithms.queried import QueriedPairs
 from hoil.algorithms.queries import STRATEGIES, Querier
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.algorithms.weighting import ExpertViewScaler
@@ -100,7 +100,8 @@ class PairedViewMethod(Method):
         self.querier = Querier(
             self.config.strategy, context.oracle, context.generator, context.unnormalize_learner_obs
         )
-        self.pairs = QueriedPairs(self.config.buffer_size)
+        # revealed (raw o_E, raw o_L, a): the expert views all came through the oracle
+        self.pairs = FifoBuffer(self.config.buffer_size, ("views", "obs", "actions"))
         self.scaler = ExpertViewScaler(context.demonstrations, context.evolving)
         demos, evolving = context.demonstrations, context.evolving
         self.demo_views = self.scaler(demos.observations)
@@ -112,11 +113,16 @@ class PairedViewMethod(Method):
         steps = (
             self.config.image_pretrain_steps if self.scaler.image else self.config.pretrain_steps
         )
-        pi1_obs = self.pi1_learner_obs()
-        losses: dict[str, float] = {}
-        for _ in range(steps):  # pi_1's O_L samples stand in for the learner's
-            losses = self.train_step(pi1_obs, self.pi1_actions)
+        # pi_1's O_L samples stand in for the learner's
+        losses = self.train_steps(steps, self.pi1_learner_obs(), self.pi1_actions)
         self._metrics.update({f"pretrain/{k}": v for k, v in losses.items()})
+
+    def train_steps(self, steps: int, obs: torch.Tensor, actions: torch.Tensor) -> dict:
+        """``steps`` of :meth:`train_step`; the last one's losses (none if no step)."""
+        losses: dict[str, float] = {}
+        for _ in range(steps):
+            losses = self.train_step(obs, actions)
+        return losses
 
     def pi1_learner_obs(self) -> torch.Tensor:
         """pi_1's learner views, normalised with the policy's current statistics."""
@@ -135,10 +141,9 @@ class PairedViewMethod(Method):
         idx = self.randint(len(self.pi1_raw), size - n_queried)
         views, raw = self.pi1_views[idx], self.pi1_raw[idx.numpy()]
         if n_queried:
-            q_views, q_raw, _ = self.pairs.arrays()
-            q = self.randint(len(q_raw), n_queried).numpy()
-            views = torch.cat([views, self.scaler(q_views[q]).to(views.dtype)])
-            raw = np.concatenate([raw, q_raw[q]])
+            q = self.pairs.take(self.randint(len(self.pairs), n_queried).numpy())
+            views = torch.cat([views, self.scaler(q["views"]).to(views.dtype)])
+            raw = np.concatenate([raw, q["obs"]])
         obs = torch.as_tensor(self.context.normalize_learner_obs(raw), dtype=torch.float32)
         return views, obs
 
@@ -154,16 +159,15 @@ class PairedViewMethod(Method):
         self._metrics["queries/asked_this_rollout"] = 0 if queried is None else len(queried.picks)
         self._metrics["queries/candidates"] = float((domain > 0.5).float().mean())
         if queried is not None:
-            self.pairs.add(queried.views, queried.raw_obs, queried.actions.numpy())
+            self.pairs.add(
+                views=queried.views, obs=queried.raw_obs, actions=queried.actions.numpy()
+            )
 
     def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
         self.query(batch)
         if self.rollouts % self.config.update_every == 0:
-            n = len(batch.obs)
-            steps = self.config.epochs * -(-n // self.config.batch_size)
-            for _ in range(steps):
-                losses = self.train_step(batch.obs, batch.actions)
-            self._metrics.update(losses)
+            steps = self.config.epochs * -(-len(batch.obs) // self.config.batch_size)
+            self._metrics.update(self.train_steps(steps, batch.obs, batch.actions))
         self.rollouts += 1
         expert_logit, domain = self.scores(batch.obs, batch.actions)
         d = torch.sigmoid(expert_logit)

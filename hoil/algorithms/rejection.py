@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 from hoil.algorithms.nets import ObsActDiscriminator, batched_logits
+from hoil.algorithms.training import fit_minibatches
 
 H, O, N = 1, 0, -1  # noqa: E741 - the paper's names for the three regions
 """Three-way labels: latent demonstration, overlap (rejected), non-expert."""
@@ -127,22 +128,18 @@ class RejectionModel:
         ``targets (n,)`` and known three-way ``labels (n,)`` (or ``None``); ``d_logits
         (n,)``: the fixed discriminator on the same samples. Returns the last ``loss``
         and ``coverage`` (empty if no step)."""
-        self.net.train()
-        loss = None
-        for _ in range(steps):
-            idx = torch.randint(len(obs), (self.batch_size,), generator=self.generator)
+
+        def loss_of(idx: torch.Tensor) -> RejectionLoss:
             accept = torch.sigmoid(self.net(obs[idx], actions[idx]))
-            loss = selective_loss(
-                d_logits[idx],
-                accept,
-                targets[idx],
-                None if labels is None else labels[idx],
-                self.coverage,
-                self.penalty,
+            known = None if labels is None else labels[idx]
+            return selective_loss(
+                d_logits[idx], accept, targets[idx], known, self.coverage, self.penalty
             )
-            self.optimizer.zero_grad()
-            loss.total.backward()
-            self.optimizer.step()
+
+        self.net.train()
+        loss = fit_minibatches(
+            self.optimizer, loss_of, len(obs), self.batch_size, steps, self.generator
+        )
         self.net.eval()
         if loss is None:
             return {}

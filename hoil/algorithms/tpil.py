@@ -48,6 +48,7 @@ from hoil.algorithms.nets import (
 )
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.paired import PairedViewConfig, PairedViewMethod
+from hoil.algorithms.training import descend
 
 bce = nn.functional.binary_cross_entropy_with_logits
 
@@ -135,9 +136,7 @@ class TPIL(PairedViewMethod):
         alignment = (f_pair_expert - f_pair_learner).pow(2).sum(1).mean()
 
         loss = head_loss + domain_loss + c.alignment_weight * alignment
-        self.optimizer.zero_grad()
-        loss.backward()
-        self.optimizer.step()
+        descend(self.optimizer, loss)
         nets.eval()
         domain_accuracy = ((domain_logits > 0).float() == domain_labels).float().mean()
         return {
