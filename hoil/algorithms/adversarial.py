@@ -164,12 +164,16 @@ class Adversarial(Method):
     def homogeneous_only(self) -> bool:  # type: ignore[override]
         return self.config.positives == "demonstrations"
 
+    def will_query(self, budget: Budget) -> bool:
+        """Whether it ever asks the oracle under ``budget`` (a strategy, a budget above 0)."""
+        return self.config.strategy != "none" and budget.allowed(2**62) > 0
+
     def offers_hon_labels(self, budget: Budget) -> bool:
         """Whether it has D_w1 under ``budget`` (weights, rejection, or queries it will
         make), and so H/O/N labels for the diagnostics."""
         c = self.config
-        will_query = c.strategy != "none" and budget.allowed(2**62) > 0
-        return c.positives == "pi1" and (c.importance_weights or c.rejection or will_query)
+        needs_d1 = c.importance_weights or c.rejection or self.will_query(budget)
+        return c.positives == "pi1" and needs_d1
 
     # ------------------------------------------------------ Algorithm 1: setup
 
@@ -180,8 +184,11 @@ class Adversarial(Method):
         self.querier = Querier(
             c.strategy, context.oracle, context.generator, context.unnormalize_learner_obs
         )
-        will_query = self.querier.active and context.oracle.budget.allowed(2**62) > 0
-        if will_query and c.strategy == "rejection-guided" and not c.rejection:
+        if (
+            self.will_query(context.oracle.budget)
+            and c.strategy == "rejection-guided"
+            and (not c.rejection)
+        ):
             raise HoilError(
                 f"{self.name}: rejection-guided queries need the rejection models; "
                 "set rejection=true or choose another strategy"
