@@ -21,7 +21,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from hoil.experiments.report import collect_runs, final_scores_markdown, plot_mean_curves
+from hoil.experiments.results.collect import collect_runs
+from hoil.experiments.results.figures import plot_mean_curves
+from hoil.experiments.results.tables import final_scores_markdown
 
 
 def _as_hoil_command(command: str) -> str:

@@ -9,8 +9,8 @@ import pytest
 
 from hoil.config import build_config, merged, parse_assignments
 from hoil.errors import HoilError, OptionError
-from hoil.experiments.grid import SweepGrid
 from hoil.experiments.run import RunConfig
+from hoil.experiments.sweeps.grid import SweepGrid
 
 
 def test_assignments_nest_and_read_json_values():

@@ -254,7 +254,7 @@ def test_cap_text_is_parsed_strictly(cap):
 def test_a_sweep_config_cannot_spell_unlimited_by_overflow(tmp_path, suffix, text):
     """JSON reads 1e309 as inf and Python's int() reads "1_0" as 10: a config file is
     parsed strictly, so neither turns a finite budget into an unlimited one."""
-    from hoil.experiments.grid import SweepGrid
+    from hoil.experiments.sweeps.grid import SweepGrid
 
     path = tmp_path / f"grid{suffix}"
     path.write_text(text)

@@ -11,13 +11,9 @@ from pathlib import Path
 import pytest
 
 from hoil.cli import main
-from hoil.experiments.report import (
-    collect_runs,
-    final_scores_markdown,
-    plot_mean_curves,
-    score_table,
-    trapezoid_area,
-)
+from hoil.experiments.results.collect import collect_runs
+from hoil.experiments.results.figures import plot_mean_curves
+from hoil.experiments.results.tables import final_scores_markdown, score_table, trapezoid_area
 
 PNG = b"\x89PNG\r\n\x1a\n"
 SCORES = {  # final eval/normalised of iwre b0.25 d20, per env, seeds 0..3

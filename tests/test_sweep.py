@@ -17,8 +17,8 @@ import pytest
 
 from hoil.algorithms.registry import METHODS
 from hoil.cli import main
-from hoil.experiments.presets import PRESETS, SCALES, build_grid, preset_grid
-from hoil.experiments.sweep import SweepLock, run_sweep
+from hoil.experiments.sweeps.presets import PRESETS, SCALES, build_grid, preset_grid
+from hoil.experiments.sweeps.sweep import SweepLock, run_sweep
 from hoil.testing import metric_rows_without_wall_time, random_zoo_policy
 
 CELLS = ("Hopper-v5/gail/b0.25/demos2/seed0", "Hopper-v5/gail/b0.25/demos2/seed1")

@@ -25,7 +25,7 @@ def register(commands: argparse._SubParsersAction) -> None:
 
 
 def _cmd_report(args: argparse.Namespace) -> None:
-    from hoil.experiments.report import write_report
+    from hoil.experiments.results.report import write_report
 
     written = write_report(args.sweep_dir, args.out, reps=args.reps)
     print(f"report: {written[0]} and {len(written) - 1} figure(s) beside it")

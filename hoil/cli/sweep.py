@@ -27,7 +27,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         "sweep",
         help="a grid of runs (envs x methods x budgets x demos x seeds): parallel, resumable",
     )
-    from hoil.experiments.presets import PRESETS, SCALES
+    from hoil.experiments.sweeps.presets import PRESETS, SCALES
 
     sweep.add_argument("--preset", choices=PRESETS, help="one of the paper's experiments")
     sweep.add_argument("--scale", choices=SCALES, help="of the preset (default: smoke)")
@@ -68,8 +68,8 @@ def register(commands: argparse._SubParsersAction) -> None:
 
 def _cmd_sweep(args: argparse.Namespace) -> None:
     from hoil.algorithms.registry import validate_method_options
-    from hoil.experiments.presets import build_grid
-    from hoil.experiments.sweep import run_sweep
+    from hoil.experiments.sweeps.presets import build_grid
+    from hoil.experiments.sweeps.sweep import run_sweep
     from hoil.paths import cache_dir
 
     overrides: dict[str, Any] = {}

@@ -1,1 +1,2 @@
-"""Experiments: one run (config -> run folder, resumable); sweeps and presets build on it."""
+"""Experiments: one run (run/: config -> run folder, resumable); sweeps of runs (sweeps/);
+their results read back into tables, figures and a report (results/)."""

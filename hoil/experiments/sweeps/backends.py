@@ -1,7 +1,7 @@
 """Where a sweep's cells run: a local pool of worker processes, or a Ray cluster.
 
 Both take the same tasks, ``(name, run config dict, folder)``, run
-:func:`hoil.experiments.cell.run_cell` on each, and call
+:func:`hoil.experiments.sweeps.cell.run_cell` on each, and call
 ``on_done(name, summary, error)`` in the sweep's process as each one ends
 (``error`` is the exception of a failed cell, ``summary`` is ``None`` then).
 
@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from hoil.errors import HoilError
-from hoil.experiments.cell import run_cell
+from hoil.experiments.sweeps.cell import run_cell
 
 Task = tuple[str, dict[str, Any], str]
 OnDone = Callable[[str, dict[str, Any] | None, BaseException | None], None]

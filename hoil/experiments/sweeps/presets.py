@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from hoil.errors import HoilError
-from hoil.experiments.grid import SweepGrid
+from hoil.experiments.sweeps.grid import SweepGrid
 
 PAPER_BUDGETS = (0.0, 0.1, 0.25, 0.4, 0.5)
 QUERYING_METHODS = ("iwre", "gail-rand", "iw-rand", "tpil", "gama")

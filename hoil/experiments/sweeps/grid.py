@@ -7,7 +7,7 @@ the sweep folder, that its run lives in (``Hopper-v5/iwre/b0.25/demos20/seed0``)
 Expanding builds every cell's ``RunConfig``, so a bad env, method, budget or
 option fails before any run starts, with the run config's one-line error.
 
-Grids come from presets (:mod:`hoil.experiments.presets`), from a JSON or TOML
+Grids come from presets (:mod:`hoil.experiments.sweeps.presets`), from a JSON or TOML
 file with the field names below as keys, and from flags, applied in that order.
 """
 

@@ -31,8 +31,8 @@ from pathlib import Path
 from typing import Any
 
 from hoil.errors import HoilError
-from hoil.experiments.cell import cell_state
-from hoil.experiments.grid import Cell, SweepGrid
+from hoil.experiments.sweeps.cell import cell_state
+from hoil.experiments.sweeps.grid import Cell, SweepGrid
 from hoil.io import atomic_write_text
 from hoil.versions import versions
 
@@ -187,7 +187,7 @@ def run_sweep(
     Cells that fail are reported in the outcome (their traceback in the cell's
     ``error.txt``) while the other cells go on.
     """
-    from hoil.experiments.backends import run_local, run_ray
+    from hoil.experiments.sweeps.backends import run_local, run_ray
 
     def say(message: str) -> None:
         (log or (lambda m: print(m, file=sys.stderr, flush=True)))(message)

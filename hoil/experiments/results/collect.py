@@ -1,0 +1,167 @@
+"""Many run folders read back: :func:`collect_runs` reads every run folder under a root.
+
+A run folder (see :mod:`hoil.experiments.run`) holds ``config.json`` and
+``metrics.csv``. Runs that differ only in their seed form a *cell group*:
+:func:`group_by` keys them by (env, method, budget ratio), or also by the number
+of demonstrations (a sweep's axes). A malformed run folder is a one-line error
+naming the file.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import defaultdict
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hoil.errors import HoilError
+
+Cell = tuple[str, str, float, int]
+"""(env, method, budget ratio, demonstrations)."""
+HON_REGIONS = ("H", "O", "N")
+
+
+def budget_label(budget: float) -> str:
+    """A budget ratio as tables and figures write it (``0.25``, ``inf``)."""
+    return "inf" if math.isinf(budget) else f"{budget:g}"
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One run folder's config and metric rows."""
+
+    folder: Path
+    config: dict[str, Any]
+    rows: list[dict[str, float]]
+
+    @property
+    def group(self) -> tuple[str, str, float]:
+        """(env, method, budget ratio): runs differing only in seed share a group."""
+        return self.config["env"], self.config["method"], float(self.config["budget_ratio"])
+
+    @property
+    def cell(self) -> tuple[str, str, float, int]:
+        """(env, method, budget ratio, demonstrations): a sweep cell less its seed."""
+        return (*self.group, int(self.config.get("demos", 0)))
+
+    @property
+    def finished(self) -> bool:
+        """Trained to its steps; an offline method (bc) evaluates once, at step 0."""
+        from hoil.algorithms.registry import METHODS, make_method
+
+        method = self.config["method"]
+        offline = method in METHODS and make_method(method).offline
+        return bool(self.rows) and (offline or self.rows[-1]["step"] >= self.config["steps"])
+
+    def final(self, key: str = "eval/normalised") -> float:
+        return self.rows[-1][key] if self.rows else math.nan
+
+
+def collect_runs(root: Path, finished_only: bool = True) -> list[RunResult]:
+    """Every run folder under ``root`` (any depth), sorted by folder name.
+
+    A malformed run folder (a ``config.json`` that is not a run's, a ``metrics.csv``
+    with a non-numeric cell or without the columns a report reads) is a one-line
+    :class:`HoilError` naming the file, not a run left out: a report that silently
+    dropped a cell would pool fewer seeds than the sweep ran, and say nothing."""
+    results = []
+    for config_path in sorted(Path(root).rglob("config.json")):
+        folder = config_path.parent
+        if not (folder / "metrics.csv").exists():
+            continue
+        result = RunResult(folder, _read_config(config_path), _read_metrics(folder / "metrics.csv"))
+        if result.finished or not finished_only:
+            results.append(result)
+    return results
+
+
+_CONFIG_TYPES: dict[str, tuple[tuple[type, ...], str]] = {
+    "env": ((str,), "a split name"), "method": ((str,), "a method name"),
+    "budget_ratio": ((int, float, str), "a number >= 0 or 'inf'"),
+    "seed": ((int,), "an integer"), "steps": ((int, float), "a number"),
+    "demos": ((int,), "an integer"),
+}  # fmt: skip
+"""The run config's keys a report reads, and their JSON types (``demos`` optional)."""
+METRIC_COLUMNS = ("step", "eval/return_mean")
+"""The columns every ``metrics.csv`` a report reads must have."""
+
+
+def _read_config(path: Path) -> dict[str, Any]:
+    """The ``config`` object of a run's ``config.json``, the keys a report reads checked."""
+    fix = "fix or remove that run folder"
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as err:  # UnicodeDecodeError is a ValueError
+        raise HoilError(f"{path}: not a run config ({err}); {fix}") from None
+    config = record.get("config") if isinstance(record, dict) else None
+    if not isinstance(config, dict):
+        raise HoilError(f"{path}: not a run config (no 'config' object); {fix}")
+    for key, (types, what) in _CONFIG_TYPES.items():
+        value = config.get(key)
+        if key == "demos" and value is None:
+            continue
+        ok = not isinstance(value, bool) and isinstance(value, types) and value != ""
+        if ok and key == "budget_ratio":
+            try:
+                ok = float(value) >= 0  # False for nan
+            except ValueError:
+                ok = False
+        if not ok:
+            raise HoilError(
+                f"{path}: config.{key} should be {what}, got {json.dumps(value)[:40]}; {fix}"
+            )
+    return config
+
+
+def _read_metrics(path: Path) -> list[dict[str, float]]:
+    """The rows of a ``metrics.csv``, values as floats (empty cells: ``nan``); one-line
+    errors naming the file for a cell that is not a number, a ragged row or a missing
+    column."""
+    fix = "fix or remove that run folder"
+    try:
+        with open(path, newline="") as handle:
+            lines = list(csv.reader(handle))
+    except (OSError, ValueError, csv.Error) as err:
+        raise HoilError(f"{path}: unreadable metrics ({err}); {fix}") from None
+    if not lines:
+        return []  # written before a first evaluation: an unfinished run
+    header, *body = lines
+    missing = [c for c in METRIC_COLUMNS if c not in header]
+    if missing:
+        raise HoilError(f"{path}: no {', '.join(missing)} column; {fix}")
+    if len(set(header)) != len(header) or "" in header:
+        raise HoilError(f"{path}: a column name is empty or repeated; {fix}")
+    rows = []
+    hon = [f"hon/{what}_{region}" for what in ("accuracy", "percentage") for region in HON_REGIONS]
+    if any(c.startswith("hon/") for c in header) and not set(hon) <= set(header):
+        raise HoilError(f"{path}: H/O/N columns, but not all of {', '.join(hon)}; {fix}")
+    for number, cells in enumerate(body, start=2):
+        if not cells:
+            continue  # a blank line
+        if len(cells) != len(header):
+            raise HoilError(
+                f"{path}: line {number} has {len(cells)} cells, the header {len(header)}; {fix}"
+            )
+        row = {}
+        for column, cell in zip(header, cells, strict=True):
+            try:
+                row[column] = float(cell) if cell != "" else math.nan
+            except ValueError:
+                raise HoilError(
+                    f"{path}: line {number}, column {column}: {cell[:40]!r} is not a number; {fix}"
+                ) from None
+        rows.append(row)
+    return rows
+
+
+def group_by(results: Iterable[RunResult], by: str = "cell") -> dict[Any, list[RunResult]]:
+    """Runs grouped by their ``cell`` (env, method, budget, demonstrations) or their
+    ``group`` (the same less the demonstrations), in key order, each sorted by seed."""
+    groups: dict[Any, list[RunResult]] = defaultdict(list)
+    for result in results:
+        groups[getattr(result, by)].append(result)
+    return {k: sorted(v, key=lambda r: r.config["seed"]) for k, v in sorted(groups.items())}

@@ -1,0 +1,91 @@
+"""A sweep's report: ``report.md`` and its figures, from the run folders under a sweep folder.
+
+:func:`write_report` writes the figures (:mod:`~hoil.experiments.results.figures`)
+and ``report.md``, whose score table gives the interquartile mean of the final
+normalised scores with 95% stratified bootstrap confidence intervals, computed by
+``rliable`` (runs resampled within each env); see
+:mod:`~hoil.experiments.results.tables`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hoil.errors import HoilError
+from hoil.experiments.results.collect import collect_runs, group_by
+from hoil.experiments.results.figures import (
+    plot_env_curves,
+    plot_final_against,
+    plot_hon_curves,
+    plot_query_efficiency,
+)
+from hoil.experiments.results.tables import (
+    cells_markdown,
+    query_efficiency,
+    score_table,
+    scores_markdown,
+)
+from hoil.io import atomic_write_text
+
+
+def write_report(root: Path, out: Path | None = None, reps: int = 10_000) -> list[Path]:
+    """``report.md`` and the figures of the runs under ``root`` (a sweep folder),
+    written into ``out`` (default ``root``); returns their paths, report first.
+    Only finished runs count; the report says how many unfinished ones it left out."""
+    root = Path(root)
+    out = Path(out) if out is not None else root
+    if not root.is_dir():
+        raise HoilError(f"{root}: no such sweep folder")
+    if out.exists() and not out.is_dir():
+        raise HoilError(f"--out {out}: not a folder")
+    every = collect_runs(root, finished_only=False)
+    results = [r for r in every if r.finished]
+    if not results:
+        raise HoilError(f"{root}: no finished run folder (config.json + metrics.csv) under it")
+    figures = plot_env_curves(results, out)
+    figures += plot_final_against(results, "budget", out)
+    figures += plot_final_against(results, "demos", out)
+    figures += plot_hon_curves(results, out)
+    efficiency = query_efficiency(results)
+    if efficiency:
+        figures.append(plot_query_efficiency(efficiency, out / "query-efficiency.png"))
+    scores = score_table(results, reps=reps)
+    text = [
+        f"# Sweep report: {root.name}",
+        "",
+        f"{len(results)} finished runs in {len(group_by(results))} cell groups (seeds pooled)"
+        + (
+            f"; {len(every) - len(results)} unfinished runs left out."
+            if len(every) > len(results)
+            else "."
+        ),
+        "",
+        "## Normalised scores (final evaluation)",
+        "",
+        scores_markdown(scores, reps)
+        if scores
+        else "No run has a normalised score (no zoo card).\n",
+        "## Final results per cell",
+        "",
+        cells_markdown(results),
+    ]
+    if efficiency:
+        text += [
+            "## Query efficiency",
+            "",
+            "Area under the final return (mean over seeds) against the budget ratio, "
+            "trapezoid rule over the budget ratios run.",
+            "",
+            "| env | method | demos | budget ratios | area |",
+            "| --- | --- | --- | --- | --- |",
+            *(
+                f"| {r['env']} | {r['method']} | {r['demos']} | "
+                f"{', '.join(f'{b:g}' for b in r['budgets'])} | {r['area']:.2f} |"
+                for r in efficiency
+            ),
+            "",
+        ]
+    text += ["## Figures", "", *(f"![{p.stem}]({p.name})" for p in figures), ""]
+    report = out / "report.md"
+    atomic_write_text(report, "\n".join(text))
+    return [report, *figures]

@@ -1,0 +1,171 @@
+"""Tables of many runs: final scores per group, the IQM score table (rliable), query
+efficiency, per-cell results, as numbers and as markdown."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import statistics
+import warnings
+from collections import defaultdict
+from collections.abc import Sequence
+from typing import Any
+
+from hoil.experiments.results.collect import RunResult, budget_label, group_by
+
+
+def final_scores_markdown(
+    results: Sequence[RunResult], order: Sequence[str] = (), key: str = "eval/normalised"
+) -> str:
+    """A markdown table: per (env, method, budget), the final ``key`` of each seed,
+    their mean and their spread (min to max), the final return's mean, the queries
+    used and the wall time. Methods appear in ``order`` first."""
+    lines = [
+        "| env | method | budget | seeds | final normalised (mean) | per seed | min - max "
+        "| final return (mean) | queries used (mean) | wall min (mean) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    rank = {name: i for i, name in enumerate(order)}
+
+    def position(group: tuple[str, str, float]) -> tuple[Any, ...]:
+        env, method, budget = group
+        return env, rank.get(method, len(rank)), method, budget
+
+    groups = sorted(group_by(results, "group").items(), key=lambda kv: position(kv[0]))
+    for (env, method, budget), runs in groups:
+        runs = sorted(runs, key=lambda r: r.config["seed"])
+        scores = [r.final(key) for r in runs]
+        seeds = [r.config["seed"] for r in runs]
+        per_seed = ", ".join(f"{s:.3f} (s{seed})" for s, seed in zip(scores, seeds, strict=True))
+        returns = statistics.fmean(r.final("eval/return_mean") for r in runs)
+        queries = statistics.fmean(r.final("oracle/queries_used") for r in runs)
+        wall = statistics.fmean(r.final("time/wall_s") for r in runs) / 60
+        lines.append(
+            f"| {env} | {method} | {budget:g} | {len(runs)} | {statistics.fmean(scores):.3f} "
+            f"| {per_seed} | {min(scores):.3f} - {max(scores):.3f} | {returns:.1f} "
+            f"| {queries:,.0f} | {wall:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def score_table(
+    results: Sequence[RunResult], key: str = "eval/normalised", reps: int = 10_000, seed: int = 0
+) -> list[dict[str, Any]]:
+    """Per algorithm (method, budget, demos) over the envs (tasks) it ran on: the
+    interquartile mean and the mean of the final ``key``, and 95% stratified
+    bootstrap confidence intervals of the IQM (``reps`` resamples, seeded), by
+    ``rliable``. Each env contributes its first ``runs`` seeds, ``runs`` being
+    the fewest seeds any of the algorithm's envs has (rliable's score matrix is
+    runs x tasks). Runs without ``key`` (no zoo card) are left out."""
+    import numpy as np
+    from rliable import library as rly
+    from rliable import metrics
+
+    per_algorithm: dict[tuple[str, float, int], dict[str, list[float]]] = defaultdict(dict)
+    for (env, method, budget, demos), runs in group_by(results).items():
+        scores = [r.final(key) for r in runs if key in r.rows[-1]]
+        scores = [s for s in scores if not math.isnan(s)]
+        if scores:
+            per_algorithm[(method, budget, demos)][env] = scores
+    rows = []
+    for (method, budget, demos), tasks in sorted(per_algorithm.items()):
+        n_runs = min(len(scores) for scores in tasks.values())
+        envs = sorted(tasks)
+        matrix = np.array([[tasks[env][i] for env in envs] for i in range(n_runs)])
+
+        def aggregates(x: np.ndarray) -> np.ndarray:
+            return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)])
+
+        with warnings.catch_warnings():  # arch deprecates the RandomState rliable passes
+            warnings.simplefilter("ignore", FutureWarning)
+            point, interval = rly.get_interval_estimates(
+                {"a": matrix}, aggregates, reps=reps, random_state=np.random.RandomState(seed)
+            )
+        rows.append(
+            {
+                "method": method,
+                "budget": budget,
+                "demos": demos,
+                "tasks": envs,
+                "runs": n_runs,
+                "iqm": float(point["a"][0]),
+                "iqm_low": float(interval["a"][0, 0]),
+                "iqm_high": float(interval["a"][1, 0]),
+                "mean": float(point["a"][1]),
+            }
+        )
+    return rows
+
+
+def trapezoid_area(xs: Sequence[float], ys: Sequence[float]) -> float:
+    """The area under ``ys`` over ``xs`` (sorted by x), by the trapezoid rule."""
+    points = sorted(zip(xs, ys, strict=True))
+    return sum((x1 - x0) * (y0 + y1) / 2 for (x0, y0), (x1, y1) in itertools.pairwise(points))
+
+
+def query_efficiency(
+    results: Sequence[RunResult], key: str = "eval/return_mean"
+) -> list[dict[str, Any]]:
+    """Per (env, method, demos) with two or more finite budget ratios: the area
+    under the final ``key`` (mean over seeds) against the budget ratio, by the
+    trapezoid rule over the budget ratios the sweep ran."""
+    curves: dict[tuple[str, str, int], dict[float, float]] = defaultdict(dict)
+    for (env, method, budget, demos), runs in group_by(results).items():
+        if not math.isinf(budget):
+            curves[(env, method, demos)][budget] = statistics.fmean(r.final(key) for r in runs)
+    return [
+        {
+            "env": env,
+            "method": method,
+            "demos": demos,
+            "budgets": sorted(points),
+            "area": trapezoid_area(list(points), list(points.values())),
+        }
+        for (env, method, demos), points in sorted(curves.items())
+        if len(points) >= 2
+    ]
+
+
+def _number(value: float, spec: str = ".3f") -> str:
+    return "-" if value is None or math.isnan(value) else format(value, spec)
+
+
+def cells_markdown(results: Sequence[RunResult]) -> str:
+    """Per cell group: seeds, final return (mean, min - max), normalised score
+    (mean), queries used (mean) and wall minutes (mean)."""
+    lines = [
+        "| env | method | budget | demos | seeds | final return (mean) | min - max "
+        "| normalised (mean) | queries used (mean) | wall min (mean) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for (env, method, budget, demos), runs in group_by(results).items():
+        returns = [r.final("eval/return_mean") for r in runs]
+        normalised = [r.rows[-1].get("eval/normalised", math.nan) for r in runs]
+        queries = statistics.fmean(r.rows[-1].get("oracle/queries_used", math.nan) for r in runs)
+        wall = statistics.fmean(r.rows[-1].get("time/wall_s", math.nan) for r in runs) / 60
+        lines.append(
+            f"| {env} | {method} | {budget_label(budget)} | {demos} | {len(runs)} "
+            f"| {statistics.fmean(returns):.1f} | {min(returns):.1f} - {max(returns):.1f} "
+            f"| {_number(statistics.fmean(normalised))} | {_number(queries, ',.0f')} "
+            f"| {_number(wall, '.1f')} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def scores_markdown(rows: Sequence[dict[str, Any]], reps: int) -> str:
+    lines = [
+        "| method | budget | demos | envs (tasks) | runs per env | IQM | 95% CI (IQM) | mean |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['method']} | {budget_label(r['budget'])} | {r['demos']} "
+            f"| {', '.join(r['tasks'])} | {r['runs']} | {r['iqm']:.3f} "
+            f"| [{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] | {r['mean']:.3f} |"
+        )
+    return (
+        "\n".join(lines)
+        + "\n\nIQM: the mean of the middle 50% of the final scores of all runs on all envs; "
+        f"95% CIs: {reps:,} stratified bootstrap resamples (runs resampled within each "
+        "env), percentile method, by rliable.\n"
+    )

@@ -1,0 +1,367 @@
+"""The Run: one run folder and the learner it trains, segment by segment.
+
+See :mod:`hoil.experiments.run` for the run folder, segments and exact resume;
+:mod:`~hoil.experiments.run.checkpoint` saves and reads the checkpoints,
+:mod:`~hoil.experiments.run.logs` keeps SB3's logs whole across a resume.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
+
+from hoil.algorithms.core import build_learner
+from hoil.algorithms.registry import make_method
+from hoil.data.datasets import load_demonstrations, load_evolving
+from hoil.errors import HoilError
+from hoil.experiments.run.checkpoint import (
+    NOT_SAVED,
+    load_checkpoint,
+    one_line,
+    read_state,
+    save_checkpoint,
+    write_offline_state,
+)
+from hoil.experiments.run.config import EVAL_SEED, RunConfig
+from hoil.experiments.run.logs import configure_logger, logger_state, restore_logger_state
+from hoil.io import atomic_write_text
+from hoil.oracle import QueryOracle
+from hoil.splits import load_split
+from hoil.versions import runtime, versions
+from hoil.zoo.acting import evaluate_episodes
+
+
+def _reference_returns(split_name: str) -> tuple[float, float] | None:
+    """(random, expert) returns of the zoo's card, for normalised scores."""
+    from hoil.splits.registry import base_split_name
+    from hoil.zoo.shipped import read_card
+
+    try:
+        policies = read_card(base_split_name(split_name))["policies"]
+    except HoilError:
+        return None
+    return policies["random"]["return_mean"], policies["expert"]["return_mean"]
+
+
+class _RunCallback(BaseCallback):
+    """SB3 callback of a run: the progress bar, and the method's and the oracle's
+    numbers into SB3's logger (CSV, TensorBoard) after every rollout."""
+
+    def __init__(self, run: Run) -> None:
+        super().__init__()
+        self.run = run
+
+    def _on_step(self) -> bool:
+        if self.run.progress is not None:
+            self.run.progress.update(self.training_env.num_envs)
+        return True
+
+    def _on_rollout_end(self) -> None:
+        numbers = {**self.run.method.metrics(), **self.run.context.oracle.metrics()}
+        for key, value in numbers.items():
+            self.logger.record(key, value)
+
+
+class Run:
+    """A run folder and the learner it trains."""
+
+    def __init__(
+        self, config: RunConfig, out_dir: Path, log: Any = print, progress: bool = False
+    ) -> None:
+        self.config = config
+        self.out = Path(out_dir)
+        self.log = log
+        self.progress = None
+        self._show_progress = progress
+        self.split = load_split(config.env)
+
+    # ------------------------------------------------------------------ setup
+
+    def _check_config(self, has_checkpoint: bool) -> dict[str, Any] | None:
+        """The record of ``config.json`` if this folder holds a run of this config;
+        ``None`` if it holds no run yet (no checkpoint: whatever config it names, the
+        run starts afresh). Raises if it holds a run of another config."""
+        path = self.out / "config.json"
+        if not path.exists():
+            if has_checkpoint:
+                raise HoilError(f"{path}: missing beside a checkpoint (whose run is it?)")
+            return None
+        try:
+            record = json.loads(path.read_text())
+            theirs = record["config"]
+            if not isinstance(theirs, dict):
+                raise ValueError("config is not a JSON object")
+        except (OSError, UnicodeError, ValueError, KeyError, TypeError) as err:
+            if has_checkpoint:
+                raise HoilError(f"{path}: unreadable run config ({one_line(err)})") from None
+            return None
+        mine = json.loads(json.dumps(self.config.to_dict()))
+        changed = sorted(
+            k for k in mine if k != "steps" and theirs.get(k) != mine[k]
+        )  # a run may be extended to more steps, nothing else may change
+        if changed and has_checkpoint:
+            raise HoilError(
+                f"{self.out}: holds a run with another config ({', '.join(changed)}); "
+                "use another --out or the same settings"
+            )
+        if changed:
+            self.log(
+                f"{self.out}: its run of another config ({', '.join(changed)}) stopped "
+                "before its first checkpoint; starting this one afresh"
+            )
+            return None
+        return record
+
+    def _check_threads(self, record: dict[str, Any]) -> None:
+        """Refuse to resume under another torch thread count (its sums round otherwise)."""
+        recorded = (record.get("runtime") or {}).get("torch_threads")
+        now = torch.get_num_threads()
+        if recorded is not None and recorded != now:
+            raise HoilError(
+                f"{self.out}: the run was trained with {recorded} torch thread(s), this "
+                f"process has {now}; resume it with --threads {recorded} (the same thread "
+                "count keeps a resumed run's numbers exact)"
+            )
+
+    def _start_afresh(self) -> None:
+        """Write ``config.json``; remove what an earlier try (of a run that never
+        reached its first checkpoint) left, so that nothing stale sits beside it."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        for name in ("metrics.csv", "learning_curve.png", "hon.png", "policy.zip",
+                     "vecnormalize.pkl", "sb3/progress.csv"):  # fmt: skip
+            (self.out / name).unlink(missing_ok=True)
+        if (self.out / "sb3").is_dir():
+            for events in (self.out / "sb3").glob("events.out.tfevents.*"):
+                events.unlink(missing_ok=True)
+        record = {
+            "config": self.config.to_dict(),
+            "command": " ".join(sys.argv),
+            "versions": versions(),
+            "runtime": runtime(),
+        }
+        atomic_write_text(self.out / "config.json", json.dumps(record, indent=2))
+
+    def _build(self) -> None:
+        """Data, method, oracle, learner: everything but files (nothing is written)."""
+        c = self.config
+        demos = load_demonstrations(self.split, c.demos, c.seed, c.expert)
+        evolving = load_evolving(self.split, c.evolving, c.seed, c.pi1)
+        torch.manual_seed(c.seed)
+        self.method = make_method(c.method, c.method_options)
+        # The run owns the oracle (its checkpoint is the run's); the method sees
+        # only its query access (context.oracle).
+        self.oracle = QueryOracle(c.budget)
+        self.model, self.context = build_learner(
+            self.split,
+            self.method,
+            demos,
+            evolving,
+            c.budget,
+            c.ppo,
+            c.seed,
+            c.device,
+            oracle=self.oracle,
+        )
+        self.rollout = c.ppo.n_steps * c.ppo.n_envs
+        self.segment = -(-c.segment_steps // self.rollout) * self.rollout
+        self.n_segments = -(-c.steps // self.segment)
+        self._pending_log: dict[str, Any] = {}
+
+    def _configure_logger(self, state: dict[str, Any] | None) -> None:
+        """SB3's logger into ``sb3/`` (see :func:`~hoil.experiments.run.logs.configure_logger`)."""
+        self._csv = configure_logger(self.model, self.out / "sb3", state, self._pending_log)
+
+    # ------------------------------------------------------------ checkpoints
+
+    def _save_checkpoint(self, segment: int, rows: list[dict[str, Any]]) -> None:
+        save_checkpoint(
+            self.out,
+            segment,
+            rows,
+            self.model,
+            self.method,
+            self.oracle,
+            self.context.generator,
+            logger_state(self.model),
+            self._csv.rows,
+        )
+
+    def _load_checkpoint(self, state: dict[str, Any]) -> tuple[int, list[dict[str, Any]]]:
+        """Restore the learner, its random generators and SB3's logger state from the
+        checkpoint of ``state`` (see :mod:`hoil.experiments.run.checkpoint`)."""
+        start, rows, log = load_checkpoint(
+            self.out, state, self.model, self.method, self.oracle, self.context.generator
+        )
+        if log is not None:
+            restore_logger_state(self.model, log)
+            self._pending_log = log
+        return start, rows
+
+    # --------------------------------------------------------------- training
+
+    def _start_segment(self, segment: int) -> None:
+        """Reset every sub-env from seeds of (run seed, segment): see the module docstring."""
+        venv = self.model.get_env()
+        venv.seed(self.config.seed * 100_003 + segment * 1_009)
+        self.model._last_obs = venv.reset()
+        self.model._last_episode_starts = np.ones(venv.num_envs, dtype=bool)
+
+    def _evaluate(self) -> dict[str, float]:
+        venv = self.model.get_env()
+        policy = self.model.policy
+
+        def act(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+            actions, _ = policy.predict(venv.normalize_obs(obs), deterministic=True)
+            return actions
+
+        returns, lengths = evaluate_episodes(
+            act,
+            self.split,
+            "learner",
+            self.config.eval_episodes,
+            EVAL_SEED,
+            self.config.eval_max_steps,
+        )
+        row = {
+            "eval/return_mean": float(returns.mean()),
+            "eval/return_std": float(returns.std()),
+            "eval/length_mean": float(lengths.mean()),
+        }
+        reference = _reference_returns(self.split.name)
+        if reference is not None:
+            low, high = reference
+            row["eval/normalised"] = (row["eval/return_mean"] - low) / (high - low)
+        if self.config.diagnostics:
+            from hoil.experiments.diagnostics import iwre_hon, rollout_both_views
+
+            views = rollout_both_views(self.split, act, 2, EVAL_SEED, self.config.eval_max_steps)
+            row.update(iwre_hon(self.method, venv.normalize_obs, views))
+        return row
+
+    def _write_metrics(self, rows: list[dict[str, Any]]) -> None:
+        columns = list(dict.fromkeys(k for row in rows for k in row))
+        text = io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+        atomic_write_text(self.out / "metrics.csv", text.getvalue())
+        self._plot(rows)
+
+    def _plot(self, rows: list[dict[str, Any]]) -> None:
+        """``learning_curve.png`` (and ``hon.png`` with diagnostics), redrawn with the
+        metrics so that an interrupted run has figures up to its last evaluation."""
+        from hoil.experiments.plots import has_hon, plot_hon, plot_learning_curve
+
+        c = self.config
+        title = f"{c.method} on {self.split.name}, budget {c.budget_ratio:g}, seed {c.seed}"
+        reference = _reference_returns(self.split.name)
+        references = None if reference is None else {"expert": reference[1],
+                                                     "random": reference[0]}  # fmt: skip
+        plot_learning_curve(rows, self.out / "learning_curve.png", title, references)
+        if has_hon(rows):
+            plot_hon(rows, self.out / "hon.png", title)
+
+    def _train_offline(self) -> list[dict[str, Any]]:
+        """BC: fit the policy on the data (normaliser from pi_1's O_L), evaluate once;
+        a ``state.json`` of its one row marks the run finished."""
+        started = time.monotonic()
+        venv = self.model.get_env()
+        data = self.context.evolving.learner_observations
+        venv.obs_rms.mean, venv.obs_rms.var = data.mean(0), data.var(0)
+        venv.obs_rms.count = float(len(data))
+        self.method.fit_policy(self.model.policy, self.context)  # type: ignore[attr-defined]
+        row = {
+            "step": 0,
+            **self._evaluate(),
+            **self.context.oracle.metrics(),
+            **self.method.metrics(),
+            "time/wall_s": round(time.monotonic() - started, 1),
+        }
+        self._write_metrics([row])
+        self._save_policy()
+        write_offline_state(self.out, row)
+        self.log(f"{self.config.method} {self.split.name}: return {row['eval/return_mean']:.1f}")
+        return [row]
+
+    def train(self, resume: bool = False) -> list[dict[str, Any]]:
+        """Train to ``config.steps``; returns the metric rows.
+
+        A folder that holds a checkpoint is continued only with ``resume=True``
+        (so that a second run cannot silently mix into a first one). Everything is
+        checked before anything is written (see the module docstring); a resume of
+        a finished run writes nothing.
+        """
+        has_checkpoint = (self.out / "checkpoint" / "state.json").exists()
+        if has_checkpoint and not resume:
+            raise HoilError(f"{self.out}: holds a run; pass --resume to continue it")
+        record = self._check_config(has_checkpoint)
+        if record is not None:
+            self._check_threads(record)
+        self._build()
+        state = read_state(self.out, self.method.offline) if record is not None else None
+        if self.method.offline:
+            if state is not None:  # finished: an offline run is one step
+                return state["rows"]
+            self._start_afresh()
+            self._configure_logger(None)
+            return self._train_offline()
+        start, rows = (0, []) if state is None else self._load_checkpoint(state)
+        if start >= self.n_segments:  # finished (killed, at worst, before its policy)
+            if not all((self.out / name).exists() for name in ("policy.zip", "vecnormalize.pkl")):
+                self._save_policy()
+            return rows
+        if state is None:
+            self._start_afresh()
+        else:
+            self.log(f"{self.out}: resuming after segment {state['segment']} "
+                     f"(step {state['step']:,})")  # fmt: skip
+        self._configure_logger(state)
+        if self._show_progress:
+            from tqdm import tqdm
+
+            self.progress = tqdm(
+                total=self.n_segments * self.segment,
+                initial=start * self.segment,
+                unit="step",
+                desc=f"{self.config.method} {self.split.name}",
+                dynamic_ncols=True,
+            )
+        started = time.monotonic()
+        wall_before = rows[-1]["time/wall_s"] if rows else 0.0
+        for segment in range(start, self.n_segments):
+            self._start_segment(segment)
+            self.model.learn(self.segment, callback=_RunCallback(self), reset_num_timesteps=False)
+            row = {
+                "step": self.model.num_timesteps,
+                **self._evaluate(),
+                **self.context.oracle.metrics(),
+                **self.method.metrics(),
+                "time/wall_s": round(wall_before + time.monotonic() - started, 1),
+            }
+            rows.append(row)
+            self._write_metrics(rows)
+            self._save_checkpoint(segment, rows)
+            self.log(
+                f"{self.config.method} {self.split.name} seed {self.config.seed}: "
+                f"step {row['step']:>9,}  return {row['eval/return_mean']:9.1f}  "
+                f"queries {row['oracle/queries_used']:,}"
+            )
+        if self.progress is not None:
+            self.progress.close()
+        self.model.logger.close()
+        self._save_policy()
+        return rows
+
+    def _save_policy(self) -> None:
+        """The final policy (a plain SB3 PPO zip) and its observation normaliser."""
+        self.model.save(self.out / "policy.zip", exclude=NOT_SAVED)
+        self.model.get_env().save(str(self.out / "vecnormalize.pkl"))
