@@ -46,3 +46,27 @@ def test_every_subpackage_is_installed():
         for path in (REPO / "hoil").rglob("__init__.py")
     }
     assert found <= listed, sorted(found - listed)
+
+
+def test_every_data_file_is_installed():
+    """Every non-Python file the package reads (presets, zoo cards and actors) matches
+    a package-data pattern of pyproject, or a non-editable install would lack it."""
+    import tomllib
+
+    setuptools = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    patterns = [
+        f"{package.replace('.', '/')}/{pattern}"
+        for package, globs in setuptools["package-data"].items()
+        if package.startswith("hoil.") and package != "hoil.observation_splits"
+        for pattern in globs
+    ]
+    files = [
+        path.relative_to(REPO)
+        for path in (REPO / "hoil").rglob("*")
+        if path.is_file()
+        and path.suffix not in (".py", ".pyc")
+        and "__pycache__" not in path.parts
+        and path.name != "py.typed"
+    ]
+    missing = [str(f) for f in files if not any(f.match(p) for p in patterns)]
+    assert not missing, missing
