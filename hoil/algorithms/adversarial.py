@@ -54,8 +54,8 @@ from hoil.algorithms.core import LearnerContext, Method, learned_reward
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.options import check_option_ranges
-from hoil.algorithms.queries import STRATEGIES, Queried, Querier
-from hoil.algorithms.rejection import H, RejectionModel, three_way_labels
+from hoil.algorithms.queries import STRATEGIES, Querier
+from hoil.algorithms.rejection import H, Labeller, RejectionModel, three_way_labels
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.algorithms.weighting import (
     ExpertViewDiscriminator,
@@ -158,6 +158,7 @@ class Adversarial(Method):
         self._metrics: dict[str, float] = {}
         self.d1: ExpertViewDiscriminator | None = None
         self.g1: RejectionModel | None = None
+        self.labeller: Labeller | None = None
         self.g2: RejectionModel | None = None
 
     @property
@@ -201,6 +202,7 @@ class Adversarial(Method):
             self.d1 = self._fit_d1(context)  # 1. D_w1 (Eq. 5)
             if c.rejection:
                 self.g1 = self._fit_g1(context, self.d1)  # 2. g1 (Eq. 17)
+            self.labeller = Labeller(self.d1, self.g1)
         net = ObsActDiscriminator(context.learner_obs_dim, context.action_space,
                                   c.discriminator.hidden)  # fmt: skip
         self.d2 = DiscriminatorTrainer(net, c.discriminator, context.generator)  # 3. D_w2
@@ -256,10 +258,8 @@ class Adversarial(Method):
         """g2 on pi_1's ``(o_L, a)``, targets and labels from D_w1 and g1 on their O_E."""
         c = self.config
         g2 = self._rejection_model((context.learner_obs_dim,), context)
-        assert self.d1 is not None and self.g1 is not None
-        pi1 = self.d1.pi1
-        labels = three_way_labels(torch.sigmoid(self.d1.logits(pi1.obs, pi1.actions)),
-                                  self.g1.accept(pi1.obs, pi1.actions))  # fmt: skip
+        assert self.d1 is not None and self.labeller is not None
+        labels, _ = self.labeller.prepared(self.d1.pi1.obs, self.d1.pi1.actions)
         self._metrics.update({f"pi1/share_{n}": float((labels == v).float().mean())
                               for n, v in (("H", 1), ("O", 0), ("N", -1))})  # fmt: skip
         positives = self.positives()
@@ -300,7 +300,9 @@ class Adversarial(Method):
         self._metrics["queries/asked_this_rollout"] = 0 if queried is None else len(queried.picks)
         if queried is None:
             return
-        labels, d1 = self._labels(queried)
+        assert self.labeller is not None
+        labels_t, d1_t = self.labeller(queried.views, queried.actions)
+        labels, d1 = labels_t.numpy(), d1_t.numpy()
         expert = labels == H
         actions = queried.actions.numpy()
         self._queried.add(obs=queried.raw_obs[expert], actions=actions[expert])
@@ -313,15 +315,6 @@ class Adversarial(Method):
         self._new_in_g2_buffer += len(queried.picks)
         if self._new_in_g2_buffer >= self.config.buffer_size:
             self._update_g2()
-
-    def _labels(self, queried: Queried) -> tuple[np.ndarray, np.ndarray]:
-        """Three-way labels ``(k,)`` of queried samples from D_w1 and g1 on their expert
-        views (without g1 every sample is accepted: H or N), and D_w1 ``(k,)``."""
-        assert self.d1 is not None
-        prepared = self.d1.prepare(queried.views)
-        d1 = torch.sigmoid(self.d1.logits(prepared, queried.actions))
-        g1 = torch.ones(len(d1)) if self.g1 is None else self.g1.accept(prepared, queried.actions)
-        return three_way_labels(d1, g1).numpy(), d1.numpy()
 
     def _update_g2(self) -> None:
         assert self.g2 is not None
@@ -355,12 +348,9 @@ class Adversarial(Method):
     def expert_view_labels(self, views: np.ndarray, actions: torch.Tensor) -> torch.Tensor:
         """Three-way labels from D_w1 and g1 of raw expert views (diagnostics only;
         without rejection models every sample is accepted)."""
-        if self.d1 is None:
+        if self.labeller is None:
             raise HoilError(f"{self.name} has no D_w1: it offers no H/O/N labels")
-        prepared = self.d1.prepare(views)
-        d1 = torch.sigmoid(self.d1.logits(prepared, actions))
-        g1 = torch.ones_like(d1) if self.g1 is None else self.g1.accept(prepared, actions)
-        return three_way_labels(d1, g1)
+        return self.labeller(views, actions)[0]
 
     def learner_view_labels(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Three-way labels from D_w2 and g2 of normalised learner observations."""

@@ -151,3 +151,32 @@ class RejectionModel:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
+
+
+class Labeller:
+    """D_w1 and g1 together: the three-way label (H/O/N) of expert-view samples.
+
+    Used for pi_1's samples (g2's warm start), for the samples the oracle revealed
+    (D_w2's positives, g2's buffer) and by the diagnostics. Without g1 every sample
+    is accepted, so the labels are H (``D_w1 > 0.5``) or N.
+
+    Args:
+        d1: the expert-view discriminator
+            (:class:`~hoil.algorithms.weighting.ExpertViewDiscriminator`).
+        g1: its rejection model, or ``None``.
+    """
+
+    def __init__(self, d1: Any, g1: RejectionModel | None = None) -> None:
+        self.d1, self.g1 = d1, g1
+
+    def prepared(
+        self, views: torch.Tensor, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(labels (n,) int64, D_w1 (n,))`` of views already in D_w1's input scale."""
+        d = torch.sigmoid(self.d1.logits(views, actions))
+        g = torch.ones_like(d) if self.g1 is None else self.g1.accept(views, actions)
+        return three_way_labels(d, g), d
+
+    def __call__(self, views: Any, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(labels (n,), D_w1 (n,))`` of raw expert views ``(n, *O_E)`` and actions."""
+        return self.prepared(self.d1.prepare(views), actions)
