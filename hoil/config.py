@@ -31,8 +31,10 @@ from typing import Any
 
 from hoil.errors import OptionError
 
-_INTEGER = re.compile(r"[+-]?[0-9]+")
-_DECIMAL = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?")
+INTEGER = re.compile(r"[+-]?[0-9]+")
+"""Integer text: digits only (``int()`` would also take ``"1_0"``)."""
+DECIMAL = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?")
+"""A plain decimal: no underscores, no hex, no ``nan``/``inf`` spellings."""
 _INFINITY = frozenset({"inf", "+inf", "infinity"})
 
 
@@ -182,9 +184,9 @@ def _number(value: Any, infinity: bool = False) -> int | float | None:
         return value
     if isinstance(value, str):  # digits and decimals only: int() and float() take "1_0"
         text = value.strip()
-        if _INTEGER.fullmatch(text):
+        if INTEGER.fullmatch(text):
             return int(text)
-        if _DECIMAL.fullmatch(text) and not math.isinf(float(text)):
+        if DECIMAL.fullmatch(text) and not math.isinf(float(text)):
             return float(text)
         if infinity and text.lower() in _INFINITY:
             return math.inf

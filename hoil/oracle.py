@@ -53,14 +53,13 @@ from typing import Any
 
 import numpy as np
 
+from hoil.config import DECIMAL
 from hoil.errors import BudgetError, BudgetExceededError, OracleStateError, UnknownSampleError
 from hoil.io import atomic_write
 
 DEFAULT_MAX_RETAINED_BYTES = 256 * 2**20
 DEFAULT_MAX_RETENTION = 100_000
 
-_DECIMAL = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?")
-"""A plain decimal number: no underscores, no hex, no ``nan``/``inf`` spellings."""
 _UNLIMITED = frozenset({"inf", "+inf", "infinity", "unlimited"})
 _COUNT = re.compile(r"[0-9]+")
 
@@ -120,7 +119,7 @@ class Budget:
             text = ratio.strip()
             if text.lower() in _UNLIMITED:
                 value = math.inf
-            elif _DECIMAL.fullmatch(text):
+            elif DECIMAL.fullmatch(text):
                 value = float(text)
                 if math.isinf(value):
                     raise BudgetError(f"budget ratio {ratio} is too large; use 'inf' for unlimited")

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 from typing import NoReturn
+
+from hoil.config import INTEGER
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -18,7 +19,7 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def _int_at_least(minimum: int, what: str, maximum: int | None = None, why: str = ""):
     def parse(text: str) -> int:
-        if not re.fullmatch(r"[+-]?[0-9]+", text.strip()):  # int() would take "1_0"
+        if not INTEGER.fullmatch(text.strip()):
             raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}")
         value = int(text)
         if value < minimum:

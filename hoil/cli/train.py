@@ -74,13 +74,11 @@ def _cmd_train(args: argparse.Namespace) -> None:
     import torch
 
     from hoil.algorithms.core import PPOConfig
-    from hoil.algorithms.registry import validate_method_options
     from hoil.experiments.run import Run, RunConfig
     from hoil.oracle import Budget
     from hoil.paths import cache_dir
 
     options = parse_assignments(args.option, "--option")
-    validate_method_options(args.method, options)
     budget = Budget.parse(args.budget_ratio, args.max_queries)
     torch.set_num_threads(args.threads)
     config = RunConfig(

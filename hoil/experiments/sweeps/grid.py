@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from hoil.config import INTEGER
 from hoil.errors import HoilError
 
 _AXES = ("envs", "methods", "budget_ratios", "demos", "seeds")
@@ -249,7 +249,7 @@ def _seed(value: Any, where: str) -> int:
 def _integer(value: Any, where: str, minimum: int, what: str) -> int:
     if isinstance(value, float) and value.is_integer():
         value = int(value)  # 4e7 in a config file
-    if isinstance(value, str) and re.fullmatch(r"[+-]?[0-9]+", value.strip()):
+    if isinstance(value, str) and INTEGER.fullmatch(value.strip()):
         value = int(value)  # digits only: int() would also take "1_0"
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise HoilError(f"{where}: expected a {what} integer, got {value!r}")
