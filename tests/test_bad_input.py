@@ -399,3 +399,14 @@ def test_zoo_export_of_a_malformed_run_folder_is_one_line(
     code, err = _run(["zoo", "export", "Hopper", "--run", str(run), "--into", str(into)], capsys)
     _assert_refused(code, err, match)
     assert not into.exists()
+
+
+def test_a_refused_train_command_leaves_the_thread_count_alone(capsys: pytest.CaptureFixture):
+    """The thread count is set only after every check: a refused command changes nothing
+    of the process either (a later in-process run would otherwise differ)."""
+    import torch
+
+    before = torch.get_num_threads()
+    code, err = _run(["train", "--threads", str(before + 1), "--option", "update_every=0"], capsys)
+    _assert_refused(code, err, "update_every")
+    assert torch.get_num_threads() == before

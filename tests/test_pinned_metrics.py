@@ -87,13 +87,19 @@ def test_short_runs_repeat_the_pinned_metrics(
     method: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     pins = json.loads(PINS.read_text()) if PINS.exists() else {"fingerprint": None, "runs": {}}
-    rows = short_run(method, tmp_path, monkeypatch)
     if os.environ.get("HOIL_REPIN") == "1":
+        rows = short_run(method, tmp_path, monkeypatch)
         pins = {"fingerprint": fingerprint(), "runs": {**pins["runs"], method: rows}}
         PINS.parent.mkdir(exist_ok=True)
         PINS.write_text(json.dumps(pins, indent=1, sort_keys=True) + "\n")
         return
-    if pins["fingerprint"] != fingerprint():
-        pytest.skip(f"pinned on another machine or versions ({pins['fingerprint']}): exact "
-                    "repeats are a same-machine promise; re-pin with HOIL_REPIN=1")  # fmt: skip
-    assert rows == pins["runs"][method]
+    # Under the pinned thread count, whatever an earlier test in this process set.
+    threads = torch.get_num_threads()
+    torch.set_num_threads((pins["fingerprint"] or {}).get("torch_threads") or threads)
+    try:
+        if pins["fingerprint"] != fingerprint():
+            pytest.skip(f"pinned on another machine or versions ({pins['fingerprint']}): exact "
+                        "repeats are a same-machine promise; re-pin: HOIL_REPIN=1")  # fmt: skip
+        assert short_run(method, tmp_path, monkeypatch) == pins["runs"][method]
+    finally:
+        torch.set_num_threads(threads)

@@ -80,7 +80,6 @@ def _cmd_train(args: argparse.Namespace) -> None:
 
     options = parse_assignments(args.option, "--option")
     budget = Budget.parse(args.budget_ratio, args.max_queries)
-    torch.set_num_threads(args.threads)
     config = RunConfig(
         env=args.env,
         method=args.method,
@@ -99,6 +98,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
         ppo=PPOConfig(n_envs=args.n_envs),
         device=_device(args.device),
     ).overridden(parse_assignments(args.set, "--set"))
+    torch.set_num_threads(args.threads)  # after every check: a refused command changes nothing
     ratio = "inf" if math.isinf(config.budget_ratio) else f"{config.budget_ratio:g}"
     name = f"{config.method}-{config.to_dict()['env']}-b{ratio}-seed{config.seed}"
     out = args.out or cache_dir() / "runs" / name
