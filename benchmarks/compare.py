@@ -62,7 +62,7 @@ def _final_policy_lengths(runs: list, episodes: int) -> dict[Path, str]:
             return model.predict(normaliser.normalize_obs(obs), deterministic=True)[0]
 
         returns, lengths = evaluate_episodes(
-            act, r.config["env"], "learner", episodes, EVAL_SEED, r.config.get("eval_max_steps")
+            act, r.config["env"], "learner", episodes, EVAL_SEED, r.setting("evaluation.max_steps")
         )
         out[r.folder] = ", ".join(f"{g:.0f} ({n})" for g, n in zip(returns, lengths, strict=True))
     return out

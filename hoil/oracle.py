@@ -140,6 +140,11 @@ class Budget:
     def unlimited(self) -> bool:
         return math.isinf(self.ratio) and self.max_queries is None
 
+    @property
+    def releases_any(self) -> bool:
+        """Whether any query is ever released (a ratio above 0 and a cap above 0)."""
+        return self.ratio > 0 and (self.max_queries is None or self.max_queries > 0)
+
     def allowed(self, steps: int) -> float:
         """Queries released after ``steps`` learner env steps (``inf`` if unlimited).
 

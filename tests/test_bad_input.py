@@ -310,6 +310,7 @@ def _config(**changes) -> dict:
         ({"config": {}}, None, "config.json: config.env should be a split name"),
         (_config(budget_ratio="abc"), None, "config.budget_ratio should be a number"),
         (_config(seed="0"), None, "config.seed should be an integer"),
+        (_config(schedule={"steps": "x"}), None, "config.schedule.steps should be a number"),
     ],
     ids=[
         "cell-text",
@@ -322,6 +323,7 @@ def _config(**changes) -> dict:
         "config-empty",
         "budget-text",
         "seed-text",
+        "nested-steps-text",
     ],
 )
 def test_report_on_a_malformed_run_folder_names_the_file(

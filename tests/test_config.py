@@ -15,11 +15,16 @@ from hoil.experiments.sweeps.grid import SweepGrid
 
 def test_assignments_nest_and_read_json_values():
     parsed = parse_assignments(
-        ["ppo.learning_rate=1e-4", "ppo.net_arch=[32, 32]", "diagnostics=true", "env=Swimmer"]
+        [
+            "ppo.learning_rate=1e-4",
+            "ppo.net_arch=[32, 32]",
+            "evaluation.diagnostics=true",
+            "env=Swimmer",
+        ]
     )
     assert parsed == {
         "ppo": {"learning_rate": 1e-4, "net_arch": [32, 32]},
-        "diagnostics": True,
+        "evaluation": {"diagnostics": True},
         "env": "Swimmer",
     }
 
@@ -45,7 +50,8 @@ def test_a_run_config_takes_any_setting_by_its_key():
         parse_assignments(
             [
                 "ppo.learning_rate=1e-4",
-                "eval_max_steps=500",
+                "evaluation.max_steps=500",
+                "data.evolving=3",
                 "budget_ratio=inf",
                 "method_options.update_every=1",
                 "max_queries=none",
@@ -53,7 +59,8 @@ def test_a_run_config_takes_any_setting_by_its_key():
         )
     )
     assert changed.ppo.learning_rate == 1e-4 and changed.ppo.n_envs == base.ppo.n_envs
-    assert changed.eval_max_steps == 500 and math.isinf(changed.budget_ratio)
+    assert changed.evaluation.max_steps == 500 and math.isinf(changed.budget_ratio)
+    assert changed.data.evolving == 3 and changed.data.demos == base.data.demos
     assert changed.method_options == {"update_every": 1} and changed.max_queries is None
     again = RunConfig.from_dict(json.loads(json.dumps(changed.to_dict())))  # as config.json
     assert again.to_dict() == changed.to_dict()
@@ -64,12 +71,19 @@ def test_a_run_config_takes_any_setting_by_its_key():
     [
         (["ppo.learning_rate=abc"], "ppo.learning_rate: expected a number"),
         (["ppo.nope=1"], "unknown option 'nope'"),
-        (["eval_max_steps=1e309"], "expected an integer"),
+        (["evaluation.max_steps=1e309"], "expected an integer"),
+        (["evaluation.max_steps=0"], "evaluation.max_steps must be a positive integer"),
+        (["data.demos=0"], "data.demos must be a positive integer"),
+        (["data.expert="], "data.expert must be a name"),
+        (["schedule.segment_steps=-5"], "schedule.segment_steps must be a positive integer"),
+        (["evaluation.diagnostics=1"], "expected true or false"),
+        (["eval_max_steps=5"], "unknown option 'eval_max_steps'"),
         (["budget_ratio=1e309"], "budget_ratio: expected a number"),
         (["ppo.n_envs=0"], "n_envs must be a positive integer"),
         (["method_options.update_every=0"], "update_every"),
         (["ppo=3"], "is a group of options"),
-        (["steps.x=1"], "takes a value, not sub-options"),
+        (["seed.x=1"], "takes a value, not sub-options"),
+        (["data=3"], "is a group of options"),
     ],
 )
 def test_a_bad_setting_is_refused_by_its_field(pairs, match):

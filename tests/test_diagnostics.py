@@ -28,7 +28,7 @@ def test_diagnostics_are_logged_and_charge_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from hoil.algorithms.core import PPOConfig
-    from hoil.experiments.run import Run, RunConfig
+    from hoil.experiments.run import DataConfig, EvaluationConfig, Run, RunConfig, ScheduleConfig
     from hoil.testing import random_zoo_policy
 
     monkeypatch.setenv("HOIL_CACHE", str(tmp_path))
@@ -39,9 +39,10 @@ def test_diagnostics_are_logged_and_charge_nothing(
     rows = {}
     for diagnostics in (False, True):
         config = RunConfig(
-            env="Hopper", method="iwre", method_options=options, budget_ratio=0.1, steps=1024,
-            demos=2, evolving=2, expert=str(policy), pi1=str(policy), segment_steps=512,
-            eval_episodes=1, diagnostics=diagnostics,
+            env="Hopper", method="iwre", method_options=options, budget_ratio=0.1,
+            data=DataConfig(demos=2, evolving=2, expert=str(policy), pi1=str(policy)),
+            schedule=ScheduleConfig(steps=1024, segment_steps=512),
+            evaluation=EvaluationConfig(episodes=1, diagnostics=diagnostics),
             ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
         )  # fmt: skip
         rows[diagnostics] = Run(config, tmp_path / str(diagnostics), log=lambda _: None).train()
@@ -64,10 +65,10 @@ def test_diagnostics_of_a_method_without_d_w1_are_refused_before_the_run(
     """H/O/N labels need D_w1: a method that has none (at this budget) is refused when
     the config is made, not at its first evaluation."""
     from hoil.errors import HoilError
-    from hoil.experiments.run import RunConfig
+    from hoil.experiments.run import EvaluationConfig, RunConfig
 
     with pytest.raises(HoilError, match="--diagnostics reads H/O/N labels from D_w1"):
-        RunConfig(method=method, budget_ratio=budget, diagnostics=True)
+        RunConfig(method=method, budget_ratio=budget, evaluation=EvaluationConfig(diagnostics=True))
 
 
 def test_diagnostics_of_the_rand_methods_label_with_d_w1_alone(
@@ -75,7 +76,7 @@ def test_diagnostics_of_the_rand_methods_label_with_d_w1_alone(
 ) -> None:
     """IW, GAIL-Rand and IW-Rand have D_w1 and no g1: every sample is accepted (H or N)."""
     from hoil.algorithms.core import PPOConfig
-    from hoil.experiments.run import Run, RunConfig
+    from hoil.experiments.run import DataConfig, EvaluationConfig, Run, RunConfig, ScheduleConfig
     from hoil.testing import random_zoo_policy
 
     monkeypatch.setenv("HOIL_CACHE", str(tmp_path))
@@ -83,8 +84,10 @@ def test_diagnostics_of_the_rand_methods_label_with_d_w1_alone(
     random_zoo_policy("Hopper-v5", "state", seed=1).save(policy)
     config = RunConfig(
         env="Hopper", method="gail-rand", method_options={"weighting": {"pretrain_steps": 20}},
-        budget_ratio=0.1, steps=512, demos=2, evolving=2, expert=str(policy), pi1=str(policy),
-        segment_steps=512, eval_episodes=1, diagnostics=True,
+        budget_ratio=0.1,
+        data=DataConfig(demos=2, evolving=2, expert=str(policy), pi1=str(policy)),
+        schedule=ScheduleConfig(steps=512, segment_steps=512),
+        evaluation=EvaluationConfig(episodes=1, diagnostics=True),
         ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
     )  # fmt: skip
     last = Run(config, tmp_path / "run", log=lambda _: None).train()[-1]

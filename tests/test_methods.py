@@ -8,7 +8,7 @@ import pytest
 
 from hoil.algorithms.core import PPOConfig
 from hoil.algorithms.registry import METHODS
-from hoil.experiments.run import Run, RunConfig
+from hoil.experiments.run import DataConfig, EvaluationConfig, Run, RunConfig, ScheduleConfig
 from hoil.testing import random_zoo_policy
 
 W = {"weighting": {"pretrain_steps": 20, "image_pretrain_steps": 5}}
@@ -50,9 +50,9 @@ def test_method_runs_within_budget(
     steps = 2048
     config = RunConfig(
         env=env, method=method, method_options=QUICK[method], budget_ratio=BUDGET.get(method, 0.25),
-        steps=steps, seed=0, demos=2, evolving=2, expert=str(policy), pi1=str(policy),
-        segment_steps=1024, eval_episodes=1,
-        eval_max_steps=300 if env.startswith("Qbert") else None,
+        seed=0, data=DataConfig(demos=2, evolving=2, expert=str(policy), pi1=str(policy)),
+        schedule=ScheduleConfig(steps=steps, segment_steps=1024),
+        evaluation=EvaluationConfig(episodes=1, max_steps=300 if env.startswith("Qbert") else None),
         ppo=PPOConfig(n_envs=2, n_steps=256, batch_size=128, n_epochs=1),
     )  # fmt: skip
     if env.startswith("Qbert"):  # short episodes: 2 x 200 steps of data (evaluation: 300)

@@ -14,7 +14,7 @@ from hoil.algorithms.core import LearnerContext, PPOConfig
 from hoil.algorithms.gama import GAMA, GAMAConfig
 from hoil.algorithms.nets import mlp, reverse_gradient
 from hoil.data.containers import Demonstrations, EvolvingData
-from hoil.experiments.run import Run, RunConfig
+from hoil.experiments.run import DataConfig, EvaluationConfig, Run, RunConfig, ScheduleConfig
 from hoil.testing import random_zoo_policy
 
 
@@ -81,8 +81,9 @@ def test_paired_methods_query_within_the_budget(
     random_zoo_policy("Hopper-v5", "state", seed=1, deterministic=True).save(policy)
     config = RunConfig(
         env="Hopper", method=method, method_options={"pretrain_steps": 50}, budget_ratio=0.05,
-        steps=2048, demos=2, evolving=2, expert=str(policy), pi1=str(policy),
-        segment_steps=512, eval_episodes=1,
+        data=DataConfig(demos=2, evolving=2, expert=str(policy), pi1=str(policy)),
+        schedule=ScheduleConfig(steps=2048, segment_steps=512),
+        evaluation=EvaluationConfig(episodes=1),
         ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=128, n_epochs=1),
     )  # fmt: skip
     rows = Run(config, tmp_path / "run", log=lambda _: None).train()

@@ -24,7 +24,7 @@ import torch
 
 from hoil.algorithms.core import PPOConfig
 from hoil.algorithms.registry import METHODS
-from hoil.experiments.run import Run, RunConfig
+from hoil.experiments.run import DataConfig, EvaluationConfig, Run, RunConfig, ScheduleConfig
 from hoil.testing import metric_rows_without_wall_time, random_zoo_policy
 from hoil.versions import cpu_model, versions
 
@@ -67,9 +67,10 @@ def short_run(method: str, root: Path, monkeypatch: pytest.MonkeyPatch) -> list[
     random_zoo_policy(env, "state", seed=2).save(pi1)
     config = RunConfig(
         env=env, method=method, method_options=OPTIONS[method],
-        budget_ratio=float("inf") if method == "lbc" else 0.25, steps=1024, seed=0, demos=2,
-        evolving=2, expert=str(expert), pi1=str(pi1), segment_steps=512, eval_episodes=1,
-        eval_max_steps=100,
+        budget_ratio=float("inf") if method == "lbc" else 0.25, seed=0,
+        data=DataConfig(demos=2, evolving=2, expert=str(expert), pi1=str(pi1)),
+        schedule=ScheduleConfig(steps=1024, segment_steps=512),
+        evaluation=EvaluationConfig(episodes=1, max_steps=100),
         ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
     )  # fmt: skip
     Run(config, root / "run", log=lambda _: None).train()

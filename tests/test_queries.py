@@ -28,7 +28,7 @@ def test_rejection_guided_takes_predicted_latent_demonstrations_best_first() -> 
     assert rule(_candidates(), 2.9, G).tolist() == [0, 5]  # within floor(budget)
     assert rule(_candidates(revealed=[0]), 2, G).tolist() == [5, 1]  # revealed skipped
     assert rule(_candidates(), 0, G).tolist() == []
-    with pytest.raises(HoilError, match="need a rejection model"):
+    with pytest.raises(HoilError, match="need D_w2 and a rejection model"):
         rule(_candidates()._replace(g2=None), 1, G)
 
 
@@ -56,3 +56,16 @@ def test_every_strategy_respects_the_budget_and_the_revealed() -> None:
     assert get_strategy("none")(_candidates(), 5, G).tolist() == []
     with pytest.raises(HoilError, match="unknown query strategy 'best'"):
         get_strategy("best")
+
+
+def test_every_takes_all_unrevealed_in_rollout_order_within_the_budget() -> None:
+    rule = get_strategy("every")
+    assert rule(_candidates(revealed=[1]), float("inf"), G).tolist() == [0, 2, 3, 4, 5]
+    assert rule(_candidates(), 2.5, G).tolist() == [0, 1]
+    assert rule(_candidates()._replace(d2=None), 3, G).tolist() == [0, 1, 2]  # needs no scores
+
+
+@pytest.mark.parametrize("name", ["rejection-guided", "lowest-margin", "domain-confident"])
+def test_a_scoring_strategy_without_d2_is_a_one_line_error(name: str) -> None:
+    with pytest.raises(HoilError, match="D_w2"):
+        get_strategy(name)(_candidates()._replace(d2=None), 1, G)

@@ -42,8 +42,8 @@ def _fake_run(
 ) -> None:
     folder = root / env / method / f"b{budget:g}" / f"demos{demos}" / f"seed{seed}"
     folder.mkdir(parents=True)
-    config = {"env": env, "method": method, "budget_ratio": budget, "demos": demos,
-              "seed": seed, "steps": steps}  # fmt: skip
+    config = {"env": env, "method": method, "budget_ratio": budget, "seed": seed,
+              "data": {"demos": demos}, "schedule": {"steps": steps}}  # fmt: skip
     (folder / "config.json").write_text(json.dumps({"config": config}))
     rows = []
     for step in range(512, done_steps + 1, 512):

@@ -79,7 +79,7 @@ def test_config_file_then_flags(tmp_path: Path, suffix: str) -> None:
     cells = grid.cells()
     assert [c.name for c in cells] == ["Hopper-v5/iwre/b0.25/demos4/seed3"]
     config = cells[0].config
-    assert (config.steps, config.segment_steps, config.method_options) == (
+    assert (config.schedule.steps, config.schedule.segment_steps, config.method_options) == (
         4096,
         512,
         {"update_every": 1},
@@ -94,7 +94,7 @@ def test_presets_expand_at_every_scale(preset: str, scale: str) -> None:
     cells = grid.cells()
     methods = {c.config.method for c in cells}
     budgets = {c.config.budget_ratio for c in cells if c.config.method != "lbc"}
-    demos = {c.config.demos for c in cells}
+    demos = {c.config.data.demos for c in cells}
     seeds = {c.config.seed for c in cells}
     assert len(cells) == len({c.name for c in cells})
     if preset == "budget-study":
@@ -106,7 +106,7 @@ def test_presets_expand_at_every_scale(preset: str, scale: str) -> None:
         assert methods == {"iwre"}
     if scale == "paper":
         assert seeds == {0, 1, 2, 3, 4}
-        steps = {c.config.env: c.config.steps for c in cells}
+        steps = {c.config.env: c.config.schedule.steps for c in cells}
         assert steps["Hopper-v5"] == 40_000_000 and steps["Qbert-v5"] == 20_000_000
         assert len(steps) == 8
         if preset == "budget-study":
@@ -116,7 +116,7 @@ def test_presets_expand_at_every_scale(preset: str, scale: str) -> None:
         n_budgets = {"budget-study": 5, "method-comparison": 1, "demonstrations": 1}[preset]
         assert len(cells) == 8 * len(methods) * n_budgets * len(demos) * 5
     elif scale == "smoke":
-        assert {c.config.steps for c in cells} == {1024} and seeds == {0}
+        assert {c.config.schedule.steps for c in cells} == {1024} and seeds == {0}
     else:
         assert len(seeds) >= 2 and {c.config.env for c in cells} == {"Hopper-v5"}
 
@@ -223,8 +223,10 @@ def test_ray_backend_gives_the_local_numbers(tiny, tmp_path: Path) -> None:
     policy = flags[flags.index("--expert") + 1]
     grid, _ = build_grid(None, None, None, {
         "envs": ["Hopper"], "methods": ["gail"], "budget_ratios": [0.25], "seeds": [0, 1],
-        "steps": 2048, "segment_steps": 512, "eval_episodes": 1, "demos": [2], "evolving": 2,
-        "n_envs": 2, "expert": policy, "pi1": policy})  # fmt: skip
+        "steps": 2048, "demos": [2], "settings": {
+            "schedule": {"segment_steps": 512}, "evaluation": {"episodes": 1},
+            "data": {"evolving": 2, "expert": policy, "pi1": policy},
+            "ppo": {"n_envs": 2}}})  # fmt: skip
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         outcome = run_sweep(grid, tmp_path / "ray", backend="ray", log=lambda m: None)

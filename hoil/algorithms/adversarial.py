@@ -167,7 +167,7 @@ class Adversarial(Method):
 
     def will_query(self, budget: Budget) -> bool:
         """Whether it ever asks the oracle under ``budget`` (a strategy, a budget above 0)."""
-        return self.config.strategy != "none" and budget.allowed(2**62) > 0
+        return self.config.strategy != "none" and budget.releases_any
 
     def offers_hon_labels(self, budget: Budget) -> bool:
         """Whether it has D_w1 under ``budget`` (weights, rejection, or queries it will

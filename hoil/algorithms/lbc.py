@@ -26,6 +26,7 @@ from hoil.algorithms.buffers import FifoBuffer
 from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.nets import FrameEncoder, is_image, mlp
 from hoil.algorithms.options import check_option_ranges
+from hoil.algorithms.queries import Querier
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.algorithms.training import fit_minibatches
 from hoil.errors import BudgetError
@@ -97,6 +98,9 @@ class LBC(Method):
         self.teacher = ExpertViewPolicy(shape, context.action_space)
         self._fit_teacher(torch.as_tensor(demos.observations), torch.as_tensor(demos.actions))
         self._labelled = FifoBuffer(self.config.aggregate, ("obs", "labels"))
+        self.querier = Querier(
+            "every", context.oracle, context.generator, context.unnormalize_learner_obs
+        )
 
     def _prepare(self, views: torch.Tensor) -> torch.Tensor:
         return views if self.image else (views.float() - self.mean) / self.std
@@ -116,9 +120,11 @@ class LBC(Method):
         self._metrics["lbc/teacher_loss"] = float("nan") if loss is None else float(loss.detach())
 
     def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
-        views = torch.as_tensor(self.context.oracle.reveal(batch.keys))
-        labels = self.teacher.act(self._prepare(views)).numpy()
-        raw = self.context.unnormalize_learner_obs(batch.obs.numpy()).reshape(len(labels), -1)
+        queried = self.querier.ask(batch)
+        if queried is None or len(queried.picks) < len(batch.obs):
+            raise BudgetError("lbc reads the expert view of every sample: the budget ran out")
+        labels = self.teacher.act(self._prepare(torch.as_tensor(queried.views))).numpy()
+        raw = queried.raw_obs.reshape(len(labels), -1)
         labels = labels.reshape(len(labels), *self.context.action_space.shape)
         # float64 rows, as the aggregate has always held (the student clones float64 labels)
         self._labelled.add(obs=raw.astype(np.float64), labels=labels.astype(np.float64))

@@ -10,7 +10,7 @@ lines registered under a name::
     def highest_d2(c: Candidates, budget: float, generator: torch.Generator) -> np.ndarray:
         return top(c, c.d2, budget)
 
-Shipped: ``none``, ``random`` (GAIL-Rand, IW-Rand), ``rejection-guided``
+Shipped: ``none``, ``every`` (LBC), ``random`` (GAIL-Rand, IW-Rand), ``rejection-guided``
 (IWRE: ``D_w2 > 0.5`` and ``g2 > 0.5``, highest ``D_w2 * g2`` first),
 ``lowest-margin`` (``|D_w2 - 0.5|`` smallest first: the samples D_w2 is least sure
 of) and ``domain-confident`` (TPIL, GAMA: samples whose domain is still recognised,
@@ -34,7 +34,8 @@ class Candidates(NamedTuple):
     Attributes:
         keys: oracle keys.
         revealed: whether each was revealed before (re-asking is free but useless).
-        d2: ``D_w2(o_L, a)``, the learner-view discriminator's expert probability.
+        d2: ``D_w2(o_L, a)``, the learner-view discriminator's expert probability
+            (``None`` for a method without one: LBC).
         g2: ``g2(o_L, a)``, the learner-view rejection model's acceptance, or
             ``None`` for methods without one.
         domain: how surely a domain classifier still tells that the sample comes
@@ -44,7 +45,7 @@ class Candidates(NamedTuple):
 
     keys: np.ndarray
     revealed: np.ndarray
-    d2: np.ndarray
+    d2: np.ndarray | None = None
     g2: np.ndarray | None = None
     domain: np.ndarray | None = None
 
@@ -71,8 +72,9 @@ def get_strategy(name: str) -> Strategy:
         raise HoilError(f"unknown query strategy {name!r}; known: {known}") from None
 
 
-def _allowance(budget: float) -> int:
-    return 0 if budget <= 0 else (2**62 if np.isinf(budget) else int(np.floor(budget)))
+def at_most(n: int, budget: float) -> int:
+    """How many of ``n`` candidates a strategy may pick with ``budget`` left (``inf``: all)."""
+    return n if budget >= n else max(0, int(np.floor(budget)))
 
 
 def top(
@@ -84,7 +86,7 @@ def top(
     """The unrevealed (and ``eligible``) candidates of highest ``score``, at most ``budget``."""
     mask = ~candidates.revealed if eligible is None else (~candidates.revealed & eligible)
     pool = np.flatnonzero(mask)
-    k = min(len(pool), _allowance(budget))
+    k = at_most(len(pool), budget)
     if k == 0:
         return np.empty(0, dtype=np.int64)
     order = np.argsort(-score[pool], kind="stable")  # ties: the earlier sample first
@@ -100,11 +102,19 @@ def no_queries(candidates: Candidates, budget: float, generator: torch.Generator
 def random_queries(candidates: Candidates, budget: float, generator: torch.Generator) -> np.ndarray:
     """Uniformly among the unrevealed samples."""
     pool = np.flatnonzero(~candidates.revealed)
-    k = min(len(pool), _allowance(budget))
+    k = at_most(len(pool), budget)
     if k == 0:
         return np.empty(0, dtype=np.int64)
     order = torch.randperm(len(pool), generator=generator).numpy()
     return pool[order[:k]]
+
+
+@register("every")
+def every_sample(candidates: Candidates, budget: float, generator: torch.Generator) -> np.ndarray:
+    """Every unrevealed sample, in rollout order, as far as the budget goes (LBC's:
+    it reads the expert view of every sample, so it runs with an unlimited budget)."""
+    pool = np.flatnonzero(~candidates.revealed)
+    return pool[: at_most(len(pool), budget)]
 
 
 @register("rejection-guided")
@@ -113,8 +123,8 @@ def rejection_guided(
 ) -> np.ndarray:
     """IWRE's rule: predicted latent demonstrations (D_w2 > 0.5, g2 > 0.5), highest
     ``D_w2 * g2`` first."""
-    if candidates.g2 is None:
-        raise HoilError("rejection-guided queries need a rejection model g2")
+    if candidates.g2 is None or candidates.d2 is None:
+        raise HoilError("rejection-guided queries need D_w2 and a rejection model g2")
     eligible = (candidates.d2 > 0.5) & (candidates.g2 > 0.5)
     return top(candidates, candidates.d2 * candidates.g2, budget, eligible)
 
@@ -122,6 +132,8 @@ def rejection_guided(
 @register("lowest-margin")
 def lowest_margin(candidates: Candidates, budget: float, generator: torch.Generator) -> np.ndarray:
     """Uncertainty sampling: ``|D_w2 - 0.5|`` smallest first."""
+    if candidates.d2 is None:
+        raise HoilError("lowest-margin queries need D_w2's output")
     return top(candidates, -np.abs(candidates.d2 - 0.5), budget)
 
 
@@ -131,8 +143,8 @@ def domain_confident(
 ) -> np.ndarray:
     """TPIL's rule (GAMA reuses it): samples the domain classifier is not confused
     about (``domain > 0.5``), the least expert-like (lowest ``D_w2``) first."""
-    if candidates.domain is None:
-        raise HoilError("domain-confident queries need a domain classifier's output")
+    if candidates.domain is None or candidates.d2 is None:
+        raise HoilError("domain-confident queries need D_w2 and a domain classifier's output")
     return top(candidates, -candidates.d2, budget, candidates.domain > 0.5)
 
 
@@ -155,8 +167,8 @@ class Queried(NamedTuple):
 
 class Querier:
     """A strategy, the oracle's access and the run's generator: a rollout in, the
-    revealed samples out. Every method that queries (the adversarial loop, TPIL
-    and GAMA) asks through one of these.
+    revealed samples out. Every method that queries (the adversarial loop, TPIL,
+    GAMA and LBC) asks through one of these.
 
     Args:
         strategy: a name of :data:`STRATEGIES` (``"none"``: never asks).
@@ -190,7 +202,7 @@ class Querier:
     def ask(
         self,
         batch: Any,
-        d2: np.ndarray,
+        d2: np.ndarray | None = None,
         g2: np.ndarray | None = None,
         domain: np.ndarray | None = None,
     ) -> Queried | None:

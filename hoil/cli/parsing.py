@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import os
-from typing import NoReturn
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NoReturn
 
 from hoil.config import INTEGER
 
@@ -43,3 +45,59 @@ _threads = _int_at_least(
     1, "positive", 4 * (os.cpu_count() or 1), " (4 per CPU core of this machine)"
 )
 _reps = _int_at_least(1, "positive", 1_000_000)  # 10^8 resamples take minutes
+
+
+@dataclass(frozen=True)
+class SettingFlag:
+    """A flag that sets one run setting: ``--evolving 5`` is ``--set data.evolving=5``."""
+
+    flag: str
+    path: str
+    """The setting's key in a run's ``config.json`` (``data.evolving``)."""
+    help: str
+    parse: Callable[[str], Any] | None = _positive_int
+    """The flag's argument type (``None``: a switch, ``store_true``)."""
+
+    @property
+    def dest(self) -> str:
+        return self.flag.lstrip("-").replace("-", "_")
+
+
+RUN_SETTING_FLAGS = (
+    SettingFlag("--evolving", "data.evolving", "pi_1 trajectories (both views)"),
+    SettingFlag("--expert", "data.expert", "expert, paper or a policy .npz", _name),
+    SettingFlag("--pi1", "data.pi1", "pi1, mixture:DELTA or a policy .npz", _name),
+    SettingFlag("--segment-steps", "schedule.segment_steps", "env steps between evaluations"),
+    SettingFlag("--eval-episodes", "evaluation.episodes", "evaluation episodes per segment"),
+    SettingFlag("--diagnostics", "evaluation.diagnostics", "log H/O/N curves (privileged)", None),
+    SettingFlag("--n-envs", "ppo.n_envs", "parallel sub-envs"),
+)
+"""The run settings with flags of their own in ``hoil train`` and ``hoil sweep``
+(every other setting: ``--set KEY=VALUE``). A new flag is one line here."""
+
+
+def add_setting_flags(parser: argparse.ArgumentParser, flags: tuple[SettingFlag, ...]) -> None:
+    """Add ``flags`` to ``parser``, each defaulting to "not given" (the config's default)."""
+    for setting in flags:
+        help_text = f"{setting.help} ({setting.path})"
+        if setting.parse is None:
+            parser.add_argument(setting.flag, dest=setting.dest, action="store_const",
+                                const=True, default=None, help=help_text)  # fmt: skip
+        else:
+            parser.add_argument(setting.flag, dest=setting.dest, type=setting.parse,
+                                default=None, help=help_text)  # fmt: skip
+
+
+def settings_from_flags(args: argparse.Namespace, flags: tuple[SettingFlag, ...]) -> dict[str, Any]:
+    """The given ``flags``' values as nested run settings (``{"data": {"evolving": 5}}``)."""
+    settings: dict[str, Any] = {}
+    for setting in flags:
+        value = getattr(args, setting.dest)
+        if value is None:
+            continue
+        *groups, leaf = setting.path.split(".")
+        node = settings
+        for group in groups:
+            node = node.setdefault(group, {})
+        node[leaf] = value
+    return settings

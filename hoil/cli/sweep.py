@@ -12,13 +12,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hoil.cli.parsing import _positive_int
+from hoil.cli.parsing import (
+    RUN_SETTING_FLAGS,
+    _positive_int,
+    add_setting_flags,
+    settings_from_flags,
+)
 from hoil.config import merged, parse_assignments
 from hoil.errors import HoilError
 
 _GRID_LISTS = ("envs", "methods", "budget_ratios", "demos", "seeds")
-_GRID_VALUES = ("steps", "atari_steps", "evolving", "segment_steps", "eval_episodes", "n_envs",
-                "expert", "pi1", "diagnostics")  # fmt: skip
+_GRID_VALUES = ("steps", "atari_steps")
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -43,14 +47,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         sweep.add_argument(f"--{flag}", nargs="+", metavar="V", help=f"{what} (or comma-separated)")
     sweep.add_argument("--steps", type=_positive_int, help="env steps per run")
     sweep.add_argument("--atari-steps", type=_positive_int, help="env steps of Atari runs")
-    sweep.add_argument("--evolving", type=_positive_int, help="pi_1 trajectories")
-    sweep.add_argument("--segment-steps", type=_positive_int)
-    sweep.add_argument("--eval-episodes", type=_positive_int)
-    sweep.add_argument("--n-envs", type=_positive_int)
-    sweep.add_argument("--expert", help="expert, paper or a policy .npz")
-    sweep.add_argument("--pi1", help="pi1, mixture:DELTA or a policy .npz")
-    sweep.add_argument("--diagnostics", action="store_true", default=None,
-                       help="log IWRE's H/O/N curves")  # fmt: skip
+    add_setting_flags(sweep, RUN_SETTING_FLAGS)
     sweep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="any run setting for every cell, as for hoil train "
                        "(ppo.learning_rate=1e-4; repeatable; over a file's settings)")  # fmt: skip
@@ -80,10 +77,12 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
     for key in _GRID_VALUES:
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
+    # the setting flags, then --set, over the preset's and the file's settings
+    settings = merged(settings_from_flags(args, RUN_SETTING_FLAGS),
+                      parse_assignments(args.set, "--set"))  # fmt: skip
+    if settings:
+        overrides["settings"] = settings
     grid, label = build_grid(args.preset, args.scale, args.config, overrides)
-    if args.set:
-        settings = merged(grid.settings, parse_assignments(args.set, "--set"))
-        grid = grid.updated({"settings": settings}, "--set")
     for method, options in grid.method_options.items():  # also those of methods not run
         try:
             validate_method_options(method, options)

@@ -11,9 +11,23 @@ import math
 import sys
 from pathlib import Path
 
-from hoil.cli.parsing import _name, _positive_int, _seed, _threads
+from hoil.cli.parsing import (
+    RUN_SETTING_FLAGS,
+    SettingFlag,
+    _seed,
+    _threads,
+    add_setting_flags,
+    settings_from_flags,
+)
 from hoil.config import parse_assignments
 from hoil.errors import HoilError
+
+TRAIN_SETTING_FLAGS = (
+    SettingFlag("--steps", "schedule.steps", "env steps of the run (default: 1,000,000)"),
+    SettingFlag("--seed", "seed", "run seed (default: 0)", _seed),
+    SettingFlag("--demos", "data.demos", "expert trajectories (O_E; default: 20)"),
+    *RUN_SETTING_FLAGS,
+)
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -35,28 +49,12 @@ def register(commands: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="any run setting, over the flags: ppo.learning_rate=1e-4, eval_max_steps=500, "
+        help="any run setting, over the flags: ppo.learning_rate=1e-4, evaluation.max_steps=500, "
         "method_options.update_every=1 (repeatable; the keys of a run's config.json)",
     )
     train.add_argument("--budget-ratio", default="0.25", help="queries per env step ('inf')")
     train.add_argument("--max-queries", default=None, help="absolute cap on the queries")
-    train.add_argument("--steps", type=_positive_int, default=1_000_000)
-    train.add_argument("--seed", type=_seed, default=0)
-    train.add_argument("--demos", type=_positive_int, default=20)
-    train.add_argument("--evolving", type=_positive_int, default=20)
-    train.add_argument("--expert", type=_name, default="expert",
-                       help="expert, paper or a policy .npz")  # fmt: skip
-    train.add_argument("--pi1", type=_name, default="pi1",
-                       help="pi1, mixture:DELTA or a policy .npz")  # fmt: skip
-    train.add_argument("--segment-steps", type=_positive_int, default=50_000,
-                       help="env steps between evaluation + checkpoint")  # fmt: skip
-    train.add_argument("--eval-episodes", type=_positive_int, default=10)
-    train.add_argument(
-        "--diagnostics",
-        action="store_true",
-        help="log IWRE's H/O/N curves (privileged, evaluation only; never charged)",
-    )
-    train.add_argument("--n-envs", type=_positive_int, default=8)
+    add_setting_flags(train, TRAIN_SETTING_FLAGS)
     train.add_argument("--threads", type=_threads, default=1, help="torch threads")
     train.add_argument("--device", default="cpu", choices=["auto", "cpu", "cuda"])
     train.add_argument("--out", type=Path, help="run folder (default: the cache's runs/)")
@@ -73,31 +71,23 @@ def register(commands: argparse._SubParsersAction) -> None:
 def _cmd_train(args: argparse.Namespace) -> None:
     import torch
 
-    from hoil.algorithms.core import PPOConfig
     from hoil.experiments.run import Run, RunConfig
     from hoil.oracle import Budget
     from hoil.paths import cache_dir
 
-    options = parse_assignments(args.option, "--option")
     budget = Budget.parse(args.budget_ratio, args.max_queries)
-    config = RunConfig(
-        env=args.env,
-        method=args.method,
-        method_options=options,
-        budget_ratio=budget.ratio,
-        max_queries=budget.max_queries,
-        steps=args.steps,
-        seed=args.seed,
-        demos=args.demos,
-        evolving=args.evolving,
-        expert=args.expert,
-        pi1=args.pi1,
-        segment_steps=args.segment_steps,
-        eval_episodes=args.eval_episodes,
-        diagnostics=args.diagnostics,
-        ppo=PPOConfig(n_envs=args.n_envs),
-        device=_device(args.device),
-    ).overridden(parse_assignments(args.set, "--set"))
+    chosen = {
+        "env": args.env,
+        "method": args.method,
+        "method_options": parse_assignments(args.option, "--option"),
+        "budget_ratio": budget.ratio,
+        "max_queries": budget.max_queries,
+        "device": _device(args.device),
+        **settings_from_flags(args, TRAIN_SETTING_FLAGS),
+    }
+    # --set goes over the flags, key by key; every value is checked against RunConfig
+    config = RunConfig().overridden(chosen, "flags")
+    config = config.overridden(parse_assignments(args.set, "--set"))
     torch.set_num_threads(args.threads)  # after every check: a refused command changes nothing
     ratio = "inf" if math.isinf(config.budget_ratio) else f"{config.budget_ratio:g}"
     name = f"{config.method}-{config.to_dict()['env']}-b{ratio}-seed{config.seed}"

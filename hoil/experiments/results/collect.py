@@ -46,7 +46,7 @@ class RunResult:
     @property
     def cell(self) -> tuple[str, str, float, int]:
         """(env, method, budget ratio, demonstrations): a sweep cell less its seed."""
-        return (*self.group, int(self.config.get("demos", 0)))
+        return (*self.group, int(self.setting("data.demos") or 0))
 
     @property
     def finished(self) -> bool:
@@ -55,7 +55,12 @@ class RunResult:
 
         method = self.config["method"]
         offline = method in METHODS and make_method(method).offline
-        return bool(self.rows) and (offline or self.rows[-1]["step"] >= self.config["steps"])
+        steps = self.setting("schedule.steps")
+        return bool(self.rows) and (offline or self.rows[-1]["step"] >= steps)
+
+    def setting(self, key: str) -> Any:
+        """A run setting by its ``--set`` key (``data.demos``); ``None`` if not recorded."""
+        return config_value(self.config, key)
 
     def final(self, key: str = "eval/normalised") -> float:
         return self.rows[-1][key] if self.rows else math.nan
@@ -82,12 +87,23 @@ def collect_runs(root: Path, finished_only: bool = True) -> list[RunResult]:
 _CONFIG_TYPES: dict[str, tuple[tuple[type, ...], str]] = {
     "env": ((str,), "a split name"), "method": ((str,), "a method name"),
     "budget_ratio": ((int, float, str), "a number >= 0 or 'inf'"),
-    "seed": ((int,), "an integer"), "steps": ((int, float), "a number"),
-    "demos": ((int,), "an integer"),
+    "seed": ((int,), "an integer"), "schedule.steps": ((int, float), "a number"),
+    "data.demos": ((int,), "an integer"),
 }  # fmt: skip
-"""The run config's keys a report reads, and their JSON types (``demos`` optional)."""
+"""The run config's keys a report reads, and their JSON types (``data.demos`` optional)."""
 METRIC_COLUMNS = ("step", "eval/return_mean")
 """The columns every ``metrics.csv`` a report reads must have."""
+
+
+def config_value(config: dict[str, Any], key: str) -> Any:
+    """``config``'s value at the dotted ``key`` (``data.demos``), ``None`` if absent.
+    A config.json from before the settings were grouped has it at the top level."""
+    node: Any = config
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return config.get(key.rpartition(".")[2])
+        node = node[part]
+    return node
 
 
 def _read_config(path: Path) -> dict[str, Any]:
@@ -101,8 +117,8 @@ def _read_config(path: Path) -> dict[str, Any]:
     if not isinstance(config, dict):
         raise HoilError(f"{path}: not a run config (no 'config' object); {fix}")
     for key, (types, what) in _CONFIG_TYPES.items():
-        value = config.get(key)
-        if key == "demos" and value is None:
+        value = config_value(config, key)
+        if key == "data.demos" and value is None:
             continue
         ok = not isinstance(value, bool) and isinstance(value, types) and value != ""
         if ok and key == "budget_ratio":

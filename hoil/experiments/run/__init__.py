@@ -33,8 +33,25 @@ refuse the corrected command).
 """
 
 from hoil.experiments.run.checkpoint import NOT_SAVED
-from hoil.experiments.run.config import EVAL_SEED, RunConfig, check_ppo_config
+from hoil.experiments.run.config import (
+    EVAL_SEED,
+    DataConfig,
+    EvaluationConfig,
+    RunConfig,
+    ScheduleConfig,
+    check_ppo_config,
+)
 from hoil.experiments.run.logs import SB3_WALL_TIME
 from hoil.experiments.run.run import Run
 
-__all__ = ["EVAL_SEED", "NOT_SAVED", "SB3_WALL_TIME", "Run", "RunConfig", "check_ppo_config"]
+__all__ = [
+    "EVAL_SEED",
+    "NOT_SAVED",
+    "SB3_WALL_TIME",
+    "DataConfig",
+    "EvaluationConfig",
+    "Run",
+    "RunConfig",
+    "ScheduleConfig",
+    "check_ppo_config",
+]

@@ -104,9 +104,12 @@ class Run:
             if has_checkpoint:
                 raise HoilError(f"{path}: unreadable run config ({one_line(err)})") from None
             return None
-        mine = json.loads(json.dumps(self.config.to_dict()))
+        mine = _flat(json.loads(json.dumps(self.config.to_dict())))
+        theirs = _flat(theirs)
         changed = sorted(
-            k for k in mine if k != "steps" and theirs.get(k) != mine[k]
+            k
+            for k in mine.keys() | theirs.keys()
+            if k != "schedule.steps" and theirs.get(k) != mine.get(k)
         )  # a run may be extended to more steps, nothing else may change
         if changed and has_checkpoint:
             raise HoilError(
@@ -153,8 +156,8 @@ class Run:
     def _build(self) -> None:
         """Data, method, oracle, learner: everything but files (nothing is written)."""
         c = self.config
-        demos = load_demonstrations(self.split, c.demos, c.seed, c.expert)
-        evolving = load_evolving(self.split, c.evolving, c.seed, c.pi1)
+        demos = load_demonstrations(self.split, c.data.demos, c.seed, c.data.expert)
+        evolving = load_evolving(self.split, c.data.evolving, c.seed, c.data.pi1)
         torch.manual_seed(c.seed)
         self.method = make_method(c.method, c.method_options)
         # The run owns the oracle (its checkpoint is the run's); the method sees
@@ -172,8 +175,8 @@ class Run:
             oracle=self.oracle,
         )
         self.rollout = c.ppo.n_steps * c.ppo.n_envs
-        self.segment = -(-c.segment_steps // self.rollout) * self.rollout
-        self.n_segments = -(-c.steps // self.segment)
+        self.segment = -(-c.schedule.segment_steps // self.rollout) * self.rollout
+        self.n_segments = -(-c.schedule.steps // self.segment)
         self._pending_log: dict[str, Any] = {}
 
     def _configure_logger(self, state: dict[str, Any] | None) -> None:
@@ -227,9 +230,9 @@ class Run:
             act,
             self.split,
             "learner",
-            self.config.eval_episodes,
+            self.config.evaluation.episodes,
             EVAL_SEED,
-            self.config.eval_max_steps,
+            self.config.evaluation.max_steps,
         )
         row = {
             "eval/return_mean": float(returns.mean()),
@@ -240,10 +243,12 @@ class Run:
         if reference is not None:
             low, high = reference
             row["eval/normalised"] = (row["eval/return_mean"] - low) / (high - low)
-        if self.config.diagnostics:
+        if self.config.evaluation.diagnostics:
             from hoil.experiments.diagnostics import iwre_hon, rollout_both_views
 
-            views = rollout_both_views(self.split, act, 2, EVAL_SEED, self.config.eval_max_steps)
+            views = rollout_both_views(
+                self.split, act, 2, EVAL_SEED, self.config.evaluation.max_steps
+            )
             row.update(iwre_hon(self.method, venv.normalize_obs, views))
         return row
 
@@ -293,7 +298,7 @@ class Run:
         return [row]
 
     def train(self, resume: bool = False) -> list[dict[str, Any]]:
-        """Train to ``config.steps``; returns the metric rows.
+        """Train to ``config.schedule.steps``; returns the metric rows.
 
         A folder that holds a checkpoint is continued only with ``resume=True``
         (so that a second run cannot silently mix into a first one). Everything is
@@ -365,3 +370,14 @@ class Run:
         """The final policy (a plain SB3 PPO zip) and its observation normaliser."""
         self.model.save(self.out / "policy.zip", exclude=NOT_SAVED)
         self.model.get_env().save(str(self.out / "vecnormalize.pkl"))
+
+
+def _flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"data": {"demos": 20}}`` -> ``{"data.demos": 20}`` (method options stay whole)."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict) and key != "method_options":
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out

@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from hoil.config import INTEGER
+from hoil.config import INTEGER, merged
 from hoil.errors import HoilError
 
 _AXES = ("envs", "methods", "budget_ratios", "demos", "seeds")
@@ -44,22 +44,17 @@ class SweepGrid:
     demos: tuple[int, ...] = (20,)
     seeds: tuple[int, ...] = (0,)
     steps: int = 1_000_000
-    """Env steps of each run (MuJoCo and any index split)."""
+    """Env steps of each run (MuJoCo and any index split): its ``schedule.steps``."""
     atari_steps: int | None = None
     """Env steps of the runs on Atari splits (``None``: ``steps``)."""
-    evolving: int = 20
-    segment_steps: int = 50_000
-    eval_episodes: int = 10
-    n_envs: int = 8
-    expert: str = "expert"
-    pi1: str = "pi1"
-    diagnostics: bool = False
     method_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Per method, overrides of its config: ``{"iwre": {"update_every": 1}}``."""
     settings: dict[str, Any] = field(default_factory=dict)
-    """Any other run setting, for every cell (the keys of a run's ``config.json``,
-    nested: ``{"ppo": {"learning_rate": 1e-4}, "eval_max_steps": 500}``), applied over
-    the fields above by :meth:`hoil.experiments.run.RunConfig.overridden`."""
+    """Every other run setting, for every cell: the keys of a run's ``config.json``,
+    nested (``{"data": {"evolving": 2}, "ppo": {"n_envs": 2}}``), checked against
+    :class:`~hoil.experiments.run.RunConfig` as the cells are made. The axes'
+    own keys (env, method, budget_ratio, seed, data.demos, schedule.steps) are not
+    settings."""
 
     # ------------------------------------------------------------ building
 
@@ -70,16 +65,21 @@ class SweepGrid:
         return cls().updated(raw, where)
 
     def updated(self, raw: dict[str, Any], where: str = "grid") -> SweepGrid:
-        """This grid with the fields in ``raw`` replaced (validated, see :meth:`from_dict`)."""
+        """This grid with the fields in ``raw`` replaced (validated, see :meth:`from_dict`);
+        ``settings`` are merged into this grid's, key by key."""
         known = {f.name for f in fields(self)}
         unknown = sorted(set(raw) - known)
         if unknown:
             raise HoilError(
-                f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+                f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))} "
+                "(other run settings go in the settings table, nested as in a run's "
+                "config.json: settings.data.evolving)"
             )
         values: dict[str, Any] = {}
         for key, value in raw.items():
             values[key] = _parse_field(key, value, f"{where}: {key}")
+        if "settings" in values:  # a file's or the flags' settings go over the preset's
+            values["settings"] = merged(self.settings, values["settings"])
         return replace(self, **values)
 
     @classmethod
@@ -124,11 +124,12 @@ class SweepGrid:
 
     def cells(self) -> list[Cell]:
         """Every cell, env-major then method, budget, demos, seed; duplicates dropped."""
-        from hoil.algorithms.core import PPOConfig
         from hoil.algorithms.registry import make_method
         from hoil.experiments.run import RunConfig
         from hoil.splits import load_split
 
+        _refuse_axis_settings(self.settings)
+        shared = RunConfig().overridden(self.settings, "settings")
         cells: dict[str, Cell] = {}
         for env in self.envs:
             split = load_split(env)
@@ -142,26 +143,32 @@ class SweepGrid:
                             name = cell_name(split.name, method, budget, demos, seed)
                             if name in cells:
                                 continue
-                            config = RunConfig(
-                                env=split.name,
-                                method=method,
-                                method_options=self.method_options.get(method, {}),
-                                budget_ratio=budget,
-                                steps=self.steps_for(split),
-                                seed=seed,
-                                demos=demos,
-                                evolving=self.evolving,
-                                expert=self.expert,
-                                pi1=self.pi1,
-                                segment_steps=self.segment_steps,
-                                eval_episodes=self.eval_episodes,
-                                diagnostics=self.diagnostics,
-                                ppo=PPOConfig(n_envs=self.n_envs),
-                            ).overridden(self.settings, "settings")
-                            cells[name] = Cell(name, config)
+                            axes = {
+                                "env": split.name,
+                                "method": method,
+                                "method_options": self.method_options.get(method, {}),
+                                "budget_ratio": budget,
+                                "seed": seed,
+                                "data": {"demos": demos},
+                                "schedule": {"steps": self.steps_for(split)},
+                            }
+                            cells[name] = Cell(name, shared.overridden(axes, name))
         if not cells:
             raise HoilError("the sweep grid is empty (an axis has no values)")
         return list(cells.values())
+
+
+_AXIS_SETTINGS = {"env": "envs", "method": "methods", "method_options": "method_options",
+                  "budget_ratio": "budget_ratios", "seed": "seeds", "data.demos": "demos",
+                  "schedule.steps": "steps"}  # fmt: skip
+
+
+def _refuse_axis_settings(settings: dict[str, Any]) -> None:
+    for key, axis in _AXIS_SETTINGS.items():
+        group, _, leaf = key.rpartition(".")
+        table = settings.get(group, {}) if group else settings
+        if isinstance(table, dict) and leaf in table:
+            raise HoilError(f"settings: {key} is set by the grid's {axis}, not by settings")
 
 
 def cell_name(env: str, method: str, budget: float, demos: int, seed: int) -> str:
@@ -181,16 +188,10 @@ def _parse_field(key: str, value: Any, where: str) -> Any:
         parse = {"envs": _text, "methods": _method, "budget_ratios": _budget, "demos": _positive,
                  "seeds": _seed}[key]  # fmt: skip
         return tuple(parse(item, where) for item in items)
-    if key in ("steps", "evolving", "segment_steps", "eval_episodes", "n_envs"):
+    if key == "steps":
         return _positive(value, where)
     if key == "atari_steps":
         return None if value is None else _positive(value, where)
-    if key in ("expert", "pi1"):
-        return _text(value, where)
-    if key == "diagnostics":
-        if not isinstance(value, bool):
-            raise HoilError(f"{where}: expected true or false, got {value!r}")
-        return value
     if key == "settings":  # its values are checked against RunConfig as the cells are made
         if not isinstance(value, dict):
             raise HoilError(f"{where}: expected a table of run settings, got {value!r}")

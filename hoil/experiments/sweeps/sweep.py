@@ -117,12 +117,12 @@ def prepare_datasets(cells: list[Cell], log: Callable[[str], None]) -> None:
 
     wanted: dict[tuple, Callable[[], Any]] = {}
     for cell in cells:
-        c = cell.config
-        wanted[("demos", c.env, c.demos, c.seed, c.expert)] = lambda c=c: load_demonstrations(
-            c.env, c.demos, c.seed, c.expert
+        c, d = cell.config, cell.config.data
+        wanted[("demos", c.env, d.demos, c.seed, d.expert)] = lambda c=c, d=d: load_demonstrations(
+            c.env, d.demos, c.seed, d.expert
         )
-        wanted[("evolving", c.env, c.evolving, c.seed, c.pi1)] = lambda c=c: load_evolving(
-            c.env, c.evolving, c.seed, c.pi1
+        wanted[("evolving", c.env, d.evolving, c.seed, d.pi1)] = lambda c=c, d=d: load_evolving(
+            c.env, d.evolving, c.seed, d.pi1
         )
     for load in wanted.values():
         load()
