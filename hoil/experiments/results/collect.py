@@ -20,8 +20,6 @@ from typing import Any
 
 from hoil.errors import HoilError
 
-Cell = tuple[str, str, float, int]
-"""(env, method, budget ratio, demonstrations)."""
 HON_REGIONS = ("H", "O", "N")
 
 
