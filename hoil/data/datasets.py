@@ -100,6 +100,22 @@ def _file_digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def load_zoo_policy(split: Split, policy: str) -> tuple[ZooPolicy, Path]:
+    """``(policy, its file)`` of ``expert``, ``paper``, ``pi1`` (shipped) or a ``.npz``."""
+    if policy.endswith(".npz"):
+        path = Path(policy)
+        loaded = ZooPolicy.load(path)
+    elif policy in ("expert", "paper", "pi1"):
+        loaded, path = _zoo_policy(split, policy)
+    else:
+        raise HoilError(
+            f"policy must be expert, paper, pi1, mixture:D or a .npz file, got {policy!r}"
+        )
+    if loaded.header.env_id != split.env_id:
+        raise HoilError(f"{path}: a policy for {loaded.header.env_id}, not {split.env_id}")
+    return loaded, path
+
+
 def resolve_policy(split: Split, policy: str) -> tuple[Actor, str, dict[str, Any]]:
     """``(actor, acts_on, identity)`` of a dataset's policy spec."""
     if policy.startswith("mixture:"):
@@ -122,17 +138,7 @@ def resolve_policy(split: Split, policy: str) -> tuple[Actor, str, dict[str, Any
             "sha256": _file_digest(path),
         }
         return mixed, expert.acts_on, identity
-    if policy.endswith(".npz"):
-        path = Path(policy)
-        loaded = ZooPolicy.load(path)
-    elif policy in ("expert", "paper", "pi1"):
-        loaded, path = _zoo_policy(split, policy)
-    else:
-        raise HoilError(
-            f"policy must be expert, paper, pi1, mixture:D or a .npz file, got {policy!r}"
-        )
-    if loaded.header.env_id != split.env_id:
-        raise HoilError(f"{path}: a policy for {loaded.header.env_id}, not {split.env_id}")
+    loaded, path = load_zoo_policy(split, policy)
     identity = {
         "description": f"zoo policy {policy} ({loaded.header.acts_on}, step {loaded.header.step})",
         "sha256": _file_digest(path),

@@ -21,8 +21,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from hoil.algorithms.core import build_learner
 from hoil.algorithms.registry import make_method
-from hoil.data.datasets import load_demonstrations, load_evolving
+from hoil.data.datasets import load_demonstrations, load_evolving, load_zoo_policy
 from hoil.errors import HoilError
+from hoil.experiments.fidelity import evaluate_fidelity
 from hoil.experiments.run.checkpoint import (
     NOT_SAVED,
     load_checkpoint,
@@ -37,7 +38,6 @@ from hoil.io import atomic_write_text
 from hoil.oracle import QueryOracle
 from hoil.splits import load_split
 from hoil.versions import runtime, versions
-from hoil.zoo.acting import evaluate_episodes
 
 
 def _reference_returns(split_name: str) -> tuple[float, float] | None:
@@ -157,6 +157,8 @@ class Run:
         """Data, method, oracle, learner: everything but files (nothing is written)."""
         c = self.config
         demos = load_demonstrations(self.split, c.data.demos, c.seed, c.data.expert)
+        # the expert whose actions the evaluation compares with (privileged: harness only)
+        self.expert = load_zoo_policy(self.split, c.data.expert)[0]
         evolving = load_evolving(self.split, c.data.evolving, c.seed, c.data.pi1)
         torch.manual_seed(c.seed)
         self.method = make_method(c.method, c.method_options)
@@ -226,19 +228,14 @@ class Run:
             actions, _ = policy.predict(venv.normalize_obs(obs), deterministic=True)
             return actions
 
-        returns, lengths = evaluate_episodes(
+        row = evaluate_fidelity(
             act,
             self.split,
-            "learner",
             self.config.evaluation.episodes,
             EVAL_SEED,
             self.config.evaluation.max_steps,
+            self.expert,
         )
-        row = {
-            "eval/return_mean": float(returns.mean()),
-            "eval/return_std": float(returns.std()),
-            "eval/length_mean": float(lengths.mean()),
-        }
         reference = _reference_returns(self.split.name)
         if reference is not None:
             low, high = reference

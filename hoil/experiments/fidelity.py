@@ -1,0 +1,117 @@
+"""What a policy does, beside what it earns: the run's evaluation episodes, measured.
+
+A return alone cannot tell imitation from survival: on Hopper a policy that
+stands still for 1,000 steps earns about 1,000 from the alive bonus. So every
+evaluation reports, beside the true return (learner view, seeds from
+``EVAL_SEED``):
+
+- ``eval/length_mean``: steps per episode;
+- ``eval/forward_distance``: the x distance the body travelled per episode
+  (the locomotion envs, those whose reward has a forward term; absent for
+  Reacher and Atari);
+- ``eval/expert_action_error``: on the learner's own visited states, how far
+  its action is from the expert's action there, the expert acting on what it
+  was trained on (the full state on MuJoCo): the mean over steps and action
+  dimensions of ``(a_learner - a_expert)^2`` for Box actions, the share of
+  steps where the two differ for discrete ones.
+
+The episodes run in a paired env that the evaluation harness owns, so the
+forward distance and the expert's input are privileged: nothing here is
+charged to the oracle, read by the learner, or fed back into learning. The
+episodes are those of :func:`hoil.zoo.acting.evaluate_episodes` (same env,
+seeds and per-episode generators), so the returns are the same numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+
+from hoil.envs.views import LEARNER, make_paired_env
+from hoil.errors import HoilError
+from hoil.splits import IndexSplit, Split, load_split
+from hoil.zoo.policy import ZooPolicy
+
+Actor = Callable[[np.ndarray, np.random.Generator], np.ndarray]
+"""``(raw O_L observations (n, *O_L), rng) -> actions (n, *A)``."""
+
+
+def is_locomotion(env: gym.Env) -> bool:
+    """Whether ``env`` rewards forward motion (Hopper, Walker2d, Humanoid, Swimmer...)."""
+    return hasattr(env.unwrapped, "_forward_reward_weight")
+
+
+def _x_position(env: gym.Env) -> float:
+    return float(env.unwrapped.data.qpos[0])  # type: ignore[attr-defined]
+
+
+def _action_error(learner: np.ndarray, expert: np.ndarray, discrete: bool) -> float:
+    if discrete:
+        return float(np.asarray(learner).reshape(-1)[0] != np.asarray(expert).reshape(-1)[0])
+    return float(np.mean((np.asarray(learner, np.float64) - np.asarray(expert, np.float64)) ** 2))
+
+
+def evaluate_fidelity(
+    act: Actor,
+    split: str | Split,
+    episodes: int,
+    seed: int,
+    max_steps: int | None = None,
+    expert: ZooPolicy | None = None,
+) -> dict[str, float]:
+    """Returns, lengths, forward distances and the expert-action error of ``episodes``
+    episodes of ``act``; the ``eval/`` metrics of a run's row (see the module docstring).
+
+    ``expert``: the policy whose action each visited state is compared with
+    (``None``: no ``eval/expert_action_error``).
+    """
+    split = load_split(split)
+    if episodes < 1:
+        raise HoilError(f"episodes must be >= 1, got {episodes}")
+    include_state = isinstance(split, IndexSplit)
+    returns = np.zeros(episodes)
+    lengths = np.zeros(episodes, dtype=np.int64)
+    distances = np.zeros(episodes)
+    errors: list[float] = []
+    locomotion = False
+    for i in range(episodes):
+        env = make_paired_env(split, include_state=include_state)  # one per episode, as
+        try:  # evaluate_episodes does: an episode's numbers do not depend on the others
+            discrete = isinstance(env.action_space, gym.spaces.Discrete)
+            box = env.action_space if isinstance(env.action_space, gym.spaces.Box) else None
+            locomotion = is_locomotion(env)
+            rng = np.random.default_rng(seed + i)
+            env.action_space.seed(seed + i)
+            obs, _ = env.reset(seed=seed + i)
+            start = _x_position(env) if locomotion else 0.0
+            done = False
+            while not done:
+                action = act(obs[LEARNER][None], rng)[0]
+                if expert is not None:
+                    # the paired env's keys are the zoo's acts_on names: state, expert, learner
+                    seen = obs[expert.acts_on][None]
+                    expert_action = expert.act(seen, deterministic=True)[0]
+                    mine = action if box is None else np.clip(action, box.low, box.high)
+                    errors.append(_action_error(mine, expert_action, discrete))
+                obs, reward, terminated, truncated, _ = env.step(action)
+                returns[i] += float(reward)
+                lengths[i] += 1
+                done = (
+                    terminated or truncated or (max_steps is not None and lengths[i] >= max_steps)
+                )
+            if locomotion:
+                distances[i] = _x_position(env) - start
+        finally:
+            env.close()
+    row: dict[str, float] = {
+        "eval/return_mean": float(returns.mean()),
+        "eval/return_std": float(returns.std()),
+        "eval/length_mean": float(lengths.mean()),
+    }
+    if locomotion:
+        row["eval/forward_distance"] = float(distances.mean())
+    if expert is not None:
+        row["eval/expert_action_error"] = float(np.mean(errors))
+    return row

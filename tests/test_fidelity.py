@@ -1,0 +1,65 @@
+"""The evaluation's fidelity metrics: lengths, forward distance, expert-action error."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hoil.envs.views import make_paired_env
+from hoil.experiments.fidelity import evaluate_fidelity
+from hoil.splits import load_split
+from hoil.zoo.acting import evaluate_episodes
+from hoil.zoo.policy import ZooPolicy
+from hoil.zoo.shipped import policy_path
+
+
+def _zero_actor(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    return np.zeros((len(obs), 3), dtype=np.float32)
+
+
+def test_returns_and_lengths_are_those_of_evaluate_episodes() -> None:
+    def act(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return rng.uniform(-1, 1, size=(len(obs), 3)).astype(np.float32)
+
+    row = evaluate_fidelity(act, "Hopper", 3, 123, max_steps=200)
+    returns, lengths = evaluate_episodes(act, "Hopper", "learner", 3, 123, 200)
+    assert row["eval/return_mean"] == pytest.approx(returns.mean(), rel=0, abs=0)
+    assert row["eval/length_mean"] == lengths.mean()
+
+
+def test_the_expert_against_itself_has_no_action_error_and_moves_forward() -> None:
+    """Hopper's learner view is the expert's state less some indices, so an actor on it
+    cannot be the expert; a paired env under the same seeds gives the expert its state,
+    which is what the harness compares with: the expert's own actions score 0."""
+    expert = ZooPolicy.load(policy_path("Hopper-v5", "expert"))
+    # The actor reads the state of a shadow env stepped in lockstep under the same seed.
+    env = make_paired_env(load_split("Hopper"), include_state=True)
+    state = [env.reset(seed=7)[0]["state"]]
+
+    def lockstep(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        action = expert.act(state[0][None], deterministic=True)
+        state[0] = env.step(action[0])[0]["state"]
+        return action
+
+    row = evaluate_fidelity(lockstep, "Hopper", 1, 7, max_steps=300, expert=expert)
+    env.close()
+    assert row["eval/expert_action_error"] == 0.0
+    assert row["eval/length_mean"] == 300
+    assert row["eval/forward_distance"] > 1.0  # the expert hops forward (about 2.4 m/s)
+
+    still = evaluate_fidelity(_zero_actor, "Hopper", 1, 7, max_steps=300, expert=expert)
+    assert still["eval/expert_action_error"] > 0.01
+    assert abs(still["eval/forward_distance"]) < 0.5  # zero torques: it falls where it stands
+
+
+def test_reacher_has_no_forward_distance_and_discrete_actions_count_disagreements() -> None:
+    reacher = evaluate_fidelity(
+        lambda obs, rng: np.zeros((len(obs), 2), np.float32), "Reacher", 1, 0, max_steps=20
+    )
+    assert "eval/forward_distance" not in reacher and "eval/expert_action_error" not in reacher
+    expert = ZooPolicy.load(policy_path("Qbert-v5", "expert"))
+    row = evaluate_fidelity(
+        lambda obs, rng: np.zeros(len(obs), np.int64), "Qbert", 1, 0, max_steps=50, expert=expert
+    )
+    assert 0.0 <= row["eval/expert_action_error"] <= 1.0
+    assert "eval/forward_distance" not in row
