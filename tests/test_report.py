@@ -117,6 +117,24 @@ def test_report_writes_figures_and_tables(sweep: Path) -> None:
     assert "1 unfinished runs left out" in report
     for png in ("curves-Hopper-v5.png", "query-efficiency.png"):
         assert f"]({png})" in report
+    # the references beside the table: Hopper's stand-still earns the alive bonus
+    assert re.search(r"\| Hopper-v5 \| stand still \(PD hold of the start pose\) \| 99\d\.\d "
+                     r"\| 0\.2\d\d \| 1000 \| -?0\.0\d \|", report), report  # fmt: skip
+    assert "| length | x distance (m) | expert-action error |" in report
+
+
+def test_scores_json_has_one_row_per_finished_run(sweep: Path) -> None:
+    assert main(["report", str(sweep), "--reps", "200"]) == 0
+    rows = json.loads((sweep / "scores.json").read_text())
+    finished = [r for r in collect_runs(sweep) if r.finished]
+    assert len(rows) == len(finished) > 0
+    keys = {"env", "method", "budget_ratio", "demos", "seed", "steps", "final_normalised",
+            "final_return", "length_mean", "forward_distance", "expert_action_error",
+            "queries_used", "revision"}  # fmt: skip
+    assert all(set(row) == keys for row in rows)
+    by_cell = {(r["env"], r["method"], r["budget_ratio"], r["demos"], r["seed"]) for r in rows}
+    assert len(by_cell) == len(rows)  # one row per run
+    assert {r["final_return"] for r in rows} == {r.final("eval/return_mean") for r in finished}
 
 
 def test_report_out_folder_and_errors(sweep: Path, tmp_path: Path, capsys) -> None:

@@ -178,6 +178,34 @@ def test_shipped_cards_re_measure(split_name: str) -> None:
         )
 
 
+@pytest.mark.parametrize("split_name", SHIPPED)
+def test_every_card_has_a_stand_still_reference_that_re_measures(split_name: str) -> None:
+    """The stand-still reference (see :mod:`hoil.zoo.references`) is on every card and
+    replays its first episodes within the card's spread."""
+    from hoil.splits import AtariSplit, load_split
+    from hoil.zoo.export import ATARI_EVAL_MAX_STEPS
+    from hoil.zoo.references import GAINS, stand_still_episodes
+
+    card = read_card(split_name)
+    still = card["references"]["stand_still"]
+    assert len(still["returns"]) == still["episodes"] == card["episodes"]
+    gains = (still["gains"]["kp"], still["gains"]["kd"])
+    assert gains in GAINS
+    atari = isinstance(load_split(split_name), AtariSplit)
+    max_steps = ATARI_EVAL_MAX_STEPS if atari else None
+    episodes = 1 if atari else REPLAYED  # a no-op Atari episode is long
+    again = stand_still_episodes(split_name, episodes, card["eval_seed"], gains, max_steps)
+    difference, allowed = card_agreement(again["returns"], still)
+    assert difference <= allowed
+
+
+def test_standing_still_on_hopper_earns_the_alive_bonus_and_goes_nowhere() -> None:
+    """What the reference exists to show: 1,000 steps held up, no distance, 0.29."""
+    still = read_card("Hopper-v5")["references"]["stand_still"]
+    assert still["length_mean"] == 1000 and abs(still["forward_distance_mean"]) < 0.1
+    assert 0.25 < still["normalised"] < 0.3
+
+
 def test_card_agreement_refuses_a_policy_that_is_not_the_cards() -> None:
     """The tolerance means something: another policy's returns fail against each card."""
     card = read_card("Hopper-v5")["policies"]

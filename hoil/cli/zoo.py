@@ -3,6 +3,7 @@ exported as checkpoints with cards, and listed.
 
     hoil zoo train ENV [--seed 0] [--steps N] [--out DIR]   train an expert (resumable)
     hoil zoo export ENV --run DIR [--run DIR ...]           pick expert/pi_1/paper, write cards
+    hoil zoo references ENV [ENV ...]                       measure the stand-still references
     hoil zoo list                                           the shipped policies' cards
 """
 
@@ -39,6 +40,12 @@ def register(commands: argparse._SubParsersAction) -> None:
     zoo_export.add_argument("--into", type=Path, help="zoo folder (default: the package's)")
     zoo_export.add_argument("--episodes", type=_positive_int, default=50)
     zoo_export.set_defaults(func=_cmd_zoo_export)
+    zoo_refs = zoo_commands.add_parser(
+        "references", help="measure the stand-still reference of cards and write it into them"
+    )
+    zoo_refs.add_argument("envs", nargs="+", help="split names")
+    zoo_refs.add_argument("--into", type=Path, help="zoo folder (default: the package's)")
+    zoo_refs.set_defaults(func=_cmd_zoo_references)
     zoo_list = zoo_commands.add_parser("list", help="the shipped policies' cards")
     zoo_list.add_argument("--markdown", action="store_true", help="as a markdown table")
     zoo_list.set_defaults(func=_cmd_zoo_list)
@@ -66,6 +73,25 @@ def _cmd_zoo_export(args: argparse.Namespace) -> None:
     split = load_split(args.env)
     runs = args.run or [cache_dir() / "zoo" / "runs" / f"{split.name}-seed0"]
     export(split.name, runs, into=args.into, episodes=args.episodes)
+
+
+def _cmd_zoo_references(args: argparse.Namespace) -> None:
+    from hoil.zoo.references import add_references
+
+    for env in args.envs:
+        card = add_references(env, args.into)
+        still = card["references"]["stand_still"]
+        gains = still["gains"]
+        print(
+            f"{card['split']}: stand still ({still['policy']}, kp {gains['kp']:g}, "
+            f"kd {gains['kd']:g}): return {still['return_mean']:.1f} "
+            f"({still['normalised']:.3f} normalised), length {still['length_mean']:.0f}"
+            + (
+                f", x {still['forward_distance_mean']:+.2f} m"
+                if "forward_distance_mean" in still
+                else ""
+            )
+        )
 
 
 def _cmd_zoo_list(args: argparse.Namespace) -> None:

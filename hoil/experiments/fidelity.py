@@ -32,19 +32,11 @@ import numpy as np
 from hoil.envs.views import LEARNER, make_paired_env
 from hoil.errors import HoilError
 from hoil.splits import IndexSplit, Split, load_split
+from hoil.zoo.acting import is_locomotion, x_position
 from hoil.zoo.policy import ZooPolicy
 
 Actor = Callable[[np.ndarray, np.random.Generator], np.ndarray]
 """``(raw O_L observations (n, *O_L), rng) -> actions (n, *A)``."""
-
-
-def is_locomotion(env: gym.Env) -> bool:
-    """Whether ``env`` rewards forward motion (Hopper, Walker2d, Humanoid, Swimmer...)."""
-    return hasattr(env.unwrapped, "_forward_reward_weight")
-
-
-def _x_position(env: gym.Env) -> float:
-    return float(env.unwrapped.data.qpos[0])  # type: ignore[attr-defined]
 
 
 def _action_error(learner: np.ndarray, expert: np.ndarray, discrete: bool) -> float:
@@ -85,7 +77,7 @@ def evaluate_fidelity(
             rng = np.random.default_rng(seed + i)
             env.action_space.seed(seed + i)
             obs, _ = env.reset(seed=seed + i)
-            start = _x_position(env) if locomotion else 0.0
+            start = x_position(env) if locomotion else 0.0
             done = False
             while not done:
                 action = act(obs[LEARNER][None], rng)[0]
@@ -102,7 +94,7 @@ def evaluate_fidelity(
                     terminated or truncated or (max_steps is not None and lengths[i] >= max_steps)
                 )
             if locomotion:
-                distances[i] = _x_position(env) - start
+                distances[i] = x_position(env) - start
         finally:
             env.close()
     row: dict[str, float] = {

@@ -34,6 +34,17 @@ def make_acting_env(split: str | Split, acts_on: str) -> gym.Env:
     raise HoilError(f"acts_on must be 'state', 'expert' or 'learner', got {acts_on!r}")
 
 
+def is_locomotion(env: gym.Env) -> bool:
+    """Whether ``env`` rewards forward motion (Hopper, Walker2d, Humanoid, Swimmer;
+    not Reacher or Atari): its x position is then a measure of what a policy did."""
+    return hasattr(env.unwrapped, "_forward_reward_weight")
+
+
+def x_position(env: gym.Env) -> float:
+    """The x coordinate of a MuJoCo body's root (``qpos[0]``; locomotion envs only)."""
+    return float(env.unwrapped.data.qpos[0])  # type: ignore[attr-defined]
+
+
 def evaluate(
     actor: Actor,
     split: str | Split,

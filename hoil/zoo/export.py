@@ -30,6 +30,7 @@ from hoil.splits import AtariSplit, load_split
 from hoil.versions import versions
 from hoil.zoo.acting import evaluate, random_actor
 from hoil.zoo.policy import ZooPolicy
+from hoil.zoo.references import add_references
 from hoil.zoo.shipped import zoo_dir
 from hoil.zoo.train import evaluations_of
 
@@ -222,6 +223,8 @@ def export(
             c["run"] / "candidates" / f"step_{c['step']}.npz", target_dir / f"{role}.npz"
         )
     atomic_write_text(target_dir / "card.json", json.dumps(card, indent=2) + "\n")
+    log(f"{split.name}: measuring the stand-still reference")
+    card = add_references(split, into)
     log(
         f"{split.name}: expert {r_expert:.1f}, pi1 {policies['pi1']['return_mean']:.1f} "
         f"({policies['pi1']['normalised']:.2f}), random {r_random:.1f} -> {target_dir}"

@@ -49,6 +49,27 @@ def read_card(split_name: str) -> dict[str, Any]:
         raise HoilError(f"{path}: unreadable card ({err})") from None
 
 
+def reference_returns(split_name: str, expert: str = "expert") -> dict[str, float]:
+    """The zoo card's reference returns of a split: ``random``, ``stand still`` and
+    ``expert``, the last the expert whose demonstrations a run learns from (the
+    card's ``paper`` for ``--expert paper``; the strong expert for a policy file).
+    Empty without a card. Normalised scores run from ``random`` (0) to ``expert`` (1)."""
+    from hoil.splits.registry import base_split_name
+
+    try:
+        card = read_card(base_split_name(split_name))
+    except HoilError:
+        return {}
+    policies = card["policies"]
+    role = expert if expert in policies and expert != "pi1" else "expert"
+    out = {"random": policies["random"]["return_mean"]}
+    still = card.get("references", {}).get("stand_still")
+    if still is not None:
+        out["stand still"] = still["return_mean"]
+    out["expert"] = policies[role]["return_mean"]
+    return out
+
+
 def shipped_splits() -> list[str]:
     """Split names that have a card in the zoo folder."""
     root = zoo_dir()
@@ -60,18 +81,21 @@ def shipped_splits() -> list[str]:
 def cards_table(markdown: bool = False) -> str:
     """The cards as a text table (``hoil zoo list``), or as a markdown table."""
     header = ("env", "algo", "acts on", "steps", "expert", "pi_1 (norm.)", "paper (norm.)",
-              "random", "train min (1 core)")  # fmt: skip
+              "stand still (norm.)", "random", "train min (1 core)")  # fmt: skip
     rows = [header]
     for name in shipped_splits():
         card = read_card(name)
         p = card["policies"]
 
+        p = {**p, **{"stand still": card.get("references", {}).get("stand_still")}}
+
         def cell(role: str, p: dict[str, Any] = p) -> str:
-            if role not in p:
+            if p.get(role) is None:
                 return "-"
             entry = p[role]
             text = f"{entry['return_mean']:.1f} +- {entry['return_std']:.1f}"
-            return text + (f" ({entry['normalised']:.2f})" if role in ("pi1", "paper") else "")
+            shown = ("pi1", "paper", "stand still")
+            return text + (f" ({entry['normalised']:.2f})" if role in shown else "")
 
         rows.append(
             (
@@ -82,6 +106,7 @@ def cards_table(markdown: bool = False) -> str:
                 cell("expert"),
                 cell("pi1"),
                 cell("paper"),
+                cell("stand still"),
                 cell("random"),
                 f"{card['run_wall_s'] / 60:.0f}",
             )

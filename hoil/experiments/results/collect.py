@@ -35,6 +35,8 @@ class RunResult:
     folder: Path
     config: dict[str, Any]
     rows: list[dict[str, float]]
+    revision: str | None = None
+    """The hoil revision that trained it (``config.json``'s versions)."""
 
     @property
     def group(self) -> tuple[str, str, float]:
@@ -76,7 +78,8 @@ def collect_runs(root: Path, finished_only: bool = True) -> list[RunResult]:
         folder = config_path.parent
         if not (folder / "metrics.csv").exists():
             continue
-        result = RunResult(folder, _read_config(config_path), _read_metrics(folder / "metrics.csv"))
+        config, revision = _read_config(config_path)
+        result = RunResult(folder, config, _read_metrics(folder / "metrics.csv"), revision)
         if result.finished or not finished_only:
             results.append(result)
     return results
@@ -104,8 +107,9 @@ def config_value(config: dict[str, Any], key: str) -> Any:
     return node
 
 
-def _read_config(path: Path) -> dict[str, Any]:
-    """The ``config`` object of a run's ``config.json``, the keys a report reads checked."""
+def _read_config(path: Path) -> tuple[dict[str, Any], str | None]:
+    """The ``config`` object of a run's ``config.json``, the keys a report reads checked,
+    and the hoil revision it records."""
     fix = "fix or remove that run folder"
     try:
         record = json.loads(path.read_text())
@@ -128,7 +132,9 @@ def _read_config(path: Path) -> dict[str, Any]:
             raise HoilError(
                 f"{path}: config.{key} should be {what}, got {json.dumps(value)[:40]}; {fix}"
             )
-    return config
+    versions = record.get("versions")
+    revision = versions.get("hoil_revision") if isinstance(versions, dict) else None
+    return config, revision if isinstance(revision, str) else None
 
 
 def _read_metrics(path: Path) -> list[dict[str, float]]:

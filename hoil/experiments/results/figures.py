@@ -12,6 +12,7 @@ from typing import Any
 
 from hoil.experiments.plots import new_figure, save_figure
 from hoil.experiments.results.collect import HON_REGIONS, RunResult, budget_label, group_by
+from hoil.zoo.shipped import reference_returns
 
 
 def plot_mean_curves(
@@ -55,6 +56,12 @@ def _band(ax: Any, xs: Sequence[float], columns: Sequence[Sequence[float]], labe
     ax.fill_between(xs, [min(c) for c in columns], [max(c) for c in columns], alpha=0.15)
 
 
+def _reference_lines(ax: Any, references: dict[str, float]) -> None:
+    """Grey horizontal lines at the card's references (random, stand still, expert)."""
+    for (name, value), style in zip(references.items(), (":", "-.", "--"), strict=False):
+        ax.axhline(value, color="grey", ls=style, lw=1, label=name)
+
+
 def _safe(name: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-._" else "_" for ch in name)
 
@@ -74,6 +81,9 @@ def plot_env_curves(
             steps = [runs[0].rows[i]["step"] for i in range(n)]
             label = f"{_label(method, budget, demos, varying)} ({len(runs)} seeds)"
             _band(ax, steps, [[r.rows[i][key] for r in runs] for i in range(n)], label)
+        if key == "eval/return_mean":
+            expert = next(r.setting("data.expert") for r in results if r.cell[0] == env)
+            _reference_lines(ax, reference_returns(env, expert or "expert"))
         ax.set(xlabel="learner env steps", ylabel=key, title=f"{env}: learning curves")
         ax.legend(fontsize=6)
         paths.append(save_figure(fig, out / f"curves-{_safe(env)}.png"))
@@ -104,6 +114,9 @@ def plot_final_against(
             keep = (varying[0], axis != "budget" and varying[1], axis == "budget" and varying[2])
             label = _label(method, budget, int(demos), keep)
             _band(ax, xs, [points[x] for x in xs], label)
+        if key == "eval/return_mean":
+            expert = next(r.setting("data.expert") for r in results if r.cell[0] == env)
+            _reference_lines(ax, reference_returns(env, expert or "expert"))
         xlabel = (
             "budget ratio (queries per env step)" if axis == "budget" else "expert trajectories"
         )

@@ -9,6 +9,7 @@ normalised scores with 95% stratified bootstrap confidence intervals, computed b
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from hoil.errors import HoilError
@@ -22,6 +23,8 @@ from hoil.experiments.results.figures import (
 from hoil.experiments.results.tables import (
     cells_markdown,
     query_efficiency,
+    references_markdown,
+    run_scores,
     score_table,
     scores_markdown,
 )
@@ -29,8 +32,9 @@ from hoil.io import atomic_write_text
 
 
 def write_report(root: Path, out: Path | None = None, reps: int = 10_000) -> list[Path]:
-    """``report.md`` and the figures of the runs under ``root`` (a sweep folder),
-    written into ``out`` (default ``root``); returns their paths, report first.
+    """``report.md``, ``scores.json`` (one row per run) and the figures of the runs
+    under ``root`` (a sweep folder), written into ``out`` (default ``root``); returns
+    their paths, report first.
     Only finished runs count; the report says how many unfinished ones it left out."""
     root = Path(root)
     out = Path(out) if out is not None else root
@@ -67,7 +71,14 @@ def write_report(root: Path, out: Path | None = None, reps: int = 10_000) -> lis
         else "No run has a normalised score (no zoo card).\n",
         "## Final results per cell",
         "",
+        "Means over seeds of the final evaluation. Length, x distance and expert-action "
+        "error say what a policy does: a score earned by standing still has the stand-still "
+        "reference's length and no distance (references below).",
+        "",
         cells_markdown(results),
+        "## References (zoo cards)",
+        "",
+        references_markdown(sorted({r.cell[0] for r in results})),
     ]
     if efficiency:
         text += [
@@ -88,4 +99,6 @@ def write_report(root: Path, out: Path | None = None, reps: int = 10_000) -> lis
     text += ["## Figures", "", *(f"![{p.stem}]({p.name})" for p in figures), ""]
     report = out / "report.md"
     atomic_write_text(report, "\n".join(text))
-    return [report, *figures]
+    scores_path = out / "scores.json"
+    atomic_write_text(scores_path, json.dumps(run_scores(results), indent=1) + "\n")
+    return [report, scores_path, *figures]

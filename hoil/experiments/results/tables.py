@@ -130,26 +130,105 @@ def _number(value: float, spec: str = ".3f") -> str:
     return "-" if value is None or math.isnan(value) else format(value, spec)
 
 
+FIDELITY = (
+    ("eval/length_mean", "length", ".0f"),
+    ("eval/forward_distance", "x distance (m)", ".2f"),
+    ("eval/expert_action_error", "expert-action error", ".3f"),
+)
+"""The evaluation's fidelity columns (:mod:`hoil.experiments.fidelity`), as the
+tables name and format them."""
+
+
+def _mean_of(runs: Sequence[RunResult], key: str) -> float:
+    values = [r.rows[-1].get(key, math.nan) for r in runs]
+    return statistics.fmean(values) if values else math.nan
+
+
 def cells_markdown(results: Sequence[RunResult]) -> str:
-    """Per cell group: seeds, final return (mean, min - max), normalised score
-    (mean), queries used (mean) and wall minutes (mean)."""
+    """Per cell group: seeds, final return (mean, min - max), normalised score, the
+    fidelity columns (episode length, x distance, expert-action error), queries used
+    and wall minutes; all means over seeds."""
     lines = [
         "| env | method | budget | demos | seeds | final return (mean) | min - max "
-        "| normalised (mean) | queries used (mean) | wall min (mean) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
+        "| normalised (mean) | " + " | ".join(name for _, name, _ in FIDELITY)
+        + " | queries used (mean) | wall min (mean) |",
+        "|" + " --- |" * (13),
+    ]  # fmt: skip
     for (env, method, budget, demos), runs in group_by(results).items():
         returns = [r.final("eval/return_mean") for r in runs]
-        normalised = [r.rows[-1].get("eval/normalised", math.nan) for r in runs]
-        queries = statistics.fmean(r.rows[-1].get("oracle/queries_used", math.nan) for r in runs)
-        wall = statistics.fmean(r.rows[-1].get("time/wall_s", math.nan) for r in runs) / 60
+        fidelity = " | ".join(_number(_mean_of(runs, k), spec) for k, _, spec in FIDELITY)
+        wall = _mean_of(runs, "time/wall_s") / 60
         lines.append(
             f"| {env} | {method} | {budget_label(budget)} | {demos} | {len(runs)} "
             f"| {statistics.fmean(returns):.1f} | {min(returns):.1f} - {max(returns):.1f} "
-            f"| {_number(statistics.fmean(normalised))} | {_number(queries, ',.0f')} "
+            f"| {_number(_mean_of(runs, 'eval/normalised'))} | {fidelity} "
+            f"| {_number(_mean_of(runs, 'oracle/queries_used'), ',.0f')} "
             f"| {_number(wall, '.1f')} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def references_markdown(envs: Sequence[str]) -> str:
+    """Per env, the card's references: random, stand still (return, normalised, length,
+    x distance) and the experts, so that a table's scores can be read against what
+    a policy doing nothing earns."""
+    from hoil.errors import HoilError
+    from hoil.splits.registry import base_split_name
+    from hoil.zoo.shipped import read_card
+
+    lines = [
+        "| env | reference | return | normalised | length | x distance (m) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for env in envs:
+        try:
+            card = read_card(base_split_name(env))
+        except HoilError:  # an env without a card has no references
+            continue
+        policies = card["policies"]
+        low, high = policies["random"]["return_mean"], policies["expert"]["return_mean"]
+        entries = [("random", policies["random"])]
+        still = card.get("references", {}).get("stand_still")
+        if still is not None:
+            entries.append((f"stand still ({still['policy']})", still))
+        entries += [(role, policies[role]) for role in ("paper", "expert") if role in policies]
+        for name, entry in entries:
+            ret = entry["return_mean"]
+            lines.append(
+                f"| {env} | {name} | {ret:.1f} | {(ret - low) / (high - low):.3f} "
+                f"| {_number(entry.get('length_mean', math.nan), '.0f')} "
+                f"| {_number(entry.get('forward_distance_mean', math.nan), '.2f')} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
+    """One row per run for ``scores.json``: its cell, seed and steps, the final
+    evaluation's return, normalised score and fidelity numbers, the queries it used
+    and the hoil revision that trained it (``None`` where a number was not logged)."""
+
+    def final(r: RunResult, key: str) -> float | None:
+        value = r.rows[-1].get(key) if r.rows else None
+        return None if value is None or math.isnan(value) else float(value)
+
+    return [
+        {
+            "env": r.config["env"],
+            "method": r.config["method"],
+            "budget_ratio": budget_label(float(r.config["budget_ratio"])),
+            "demos": r.setting("data.demos"),
+            "seed": r.config["seed"],
+            "steps": int(r.rows[-1]["step"]) if r.rows else 0,
+            "final_normalised": final(r, "eval/normalised"),
+            "final_return": final(r, "eval/return_mean"),
+            "length_mean": final(r, "eval/length_mean"),
+            "forward_distance": final(r, "eval/forward_distance"),
+            "expert_action_error": final(r, "eval/expert_action_error"),
+            "queries_used": final(r, "oracle/queries_used"),
+            "revision": r.revision,
+        }
+        for r in results
+    ]
 
 
 def scores_markdown(rows: Sequence[dict[str, Any]], reps: int) -> str:

@@ -38,18 +38,7 @@ from hoil.io import atomic_write_text
 from hoil.oracle import QueryOracle
 from hoil.splits import load_split
 from hoil.versions import runtime, versions
-
-
-def _reference_returns(split_name: str) -> tuple[float, float] | None:
-    """(random, expert) returns of the zoo's card, for normalised scores."""
-    from hoil.splits.registry import base_split_name
-    from hoil.zoo.shipped import read_card
-
-    try:
-        policies = read_card(base_split_name(split_name))["policies"]
-    except HoilError:
-        return None
-    return policies["random"]["return_mean"], policies["expert"]["return_mean"]
+from hoil.zoo.shipped import reference_returns
 
 
 class _RunCallback(BaseCallback):
@@ -236,9 +225,9 @@ class Run:
             self.config.evaluation.max_steps,
             self.expert,
         )
-        reference = _reference_returns(self.split.name)
-        if reference is not None:
-            low, high = reference
+        references = reference_returns(self.split.name, self.config.data.expert)
+        if references:
+            low, high = references["random"], references["expert"]
             row["eval/normalised"] = (row["eval/return_mean"] - low) / (high - low)
         if self.config.evaluation.diagnostics:
             from hoil.experiments.diagnostics import iwre_hon, rollout_both_views
@@ -265,9 +254,7 @@ class Run:
 
         c = self.config
         title = f"{c.method} on {self.split.name}, budget {c.budget_ratio:g}, seed {c.seed}"
-        reference = _reference_returns(self.split.name)
-        references = None if reference is None else {"expert": reference[1],
-                                                     "random": reference[0]}  # fmt: skip
+        references = reference_returns(self.split.name, c.data.expert) or None
         plot_learning_curve(rows, self.out / "learning_curve.png", title, references)
         if has_hon(rows):
             plot_hon(rows, self.out / "hon.png", title)
