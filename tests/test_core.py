@@ -10,7 +10,7 @@ import torch
 from gymnasium import spaces
 
 from hoil.algorithms.adversarial import Adversarial
-from hoil.algorithms.core import REWARD_CAP, Method, PPOConfig, build_learner, learned_reward
+from hoil.algorithms.core import Method, PPOConfig, build_learner
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.ppo_l import PPOL
@@ -79,7 +79,7 @@ def test_hook_sees_actions_clipped_as_the_env_received_them() -> None:
     box = spaces.Box(-1.0, 1.0, (2,), np.float32)
     buffer = RelabelingRolloutBuffer(
         2, spaces.Box(-5, 5, (3,)), box, n_envs=1, hook=hook,
-        keys_source=SimpleNamespace(acted_keys=np.zeros(1, np.int64)),
+        keys_source=SimpleNamespace(acted_keys=np.zeros(1, np.int64), terminated=np.zeros(1, bool)),
     )  # fmt: skip
     sampled = np.array([[[3.0, -0.5]], [[-2.0, 0.25]]], np.float32)
     for action in sampled:
@@ -96,16 +96,6 @@ def test_hook_cannot_exceed_the_budget() -> None:
     model, _ = build_learner(counter_split(), Recorder(), demos, evolving, Budget(0.5), ppo, 0)
     with pytest.raises(BudgetExceededError):
         model.learn(32)  # revealing all 32 samples needs 32 queries; 16 are released
-
-
-def test_learned_reward_is_monotone_in_zero_one() -> None:
-    d = torch.linspace(0, 1, 101)
-    r = learned_reward(d)
-    assert r.min() == 0 and r.max() == 1
-    assert torch.all(r[1:] >= r[:-1])
-    assert torch.isclose(
-        learned_reward(torch.tensor(0.5)), torch.tensor(np.log(2) / REWARD_CAP, dtype=torch.float32)
-    )
 
 
 def test_discriminator_learns_a_separable_problem_and_weights_count() -> None:

@@ -1,8 +1,9 @@
 """The adversarial loop: GAIL, IW, GAIL-Rand, IW-Rand and IWRE as settings of one method.
 
 One learner-view discriminator D_w2 on ``(o_L, a)`` tells positives from the
-learner's own samples; the learner's reward is ``-log(1 - D_w2)`` scaled into
-[0, 1]. What the five methods of the paper's comparison differ in are the
+learner's own samples; the learner's reward is D_w2's logit with DAC's absorbing
+states (or the paper's ``-log(1 - D_w2)`` in [0, 1]: ``reward=paper``; see
+:mod:`hoil.algorithms.rewards`). What the five methods of the paper's comparison differ in are the
 switches of :class:`AdversarialConfig`:
 
 ============  ==================  =========  ==========  ==================
@@ -33,7 +34,7 @@ Each rollout, Algorithm 2 (:meth:`Adversarial.on_rollout`):
    (and g1) label their revealed expert views H/O/N; H samples join D_w2's
    positives, every queried sample joins g2's buffer.
 2. Every ``update_every``-th rollout, D_w2 is updated (Eq. 9).
-3. The rollout's rewards from D_w2.
+3. The rollout's rewards from D_w2 (and its absorbing state's logit).
 
 With ``importance_weights=False``, ``rejection=False``, ``warm_start=False``
 and a budget of 0 this is GAIL to the last digit (a test checks it).
@@ -50,12 +51,13 @@ import torch
 
 from hoil.algorithms.bc import clone_pi1
 from hoil.algorithms.buffers import FifoBuffer
-from hoil.algorithms.core import LearnerContext, Method, learned_reward
+from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queries import STRATEGIES, Querier
 from hoil.algorithms.rejection import H, Labeller, RejectionModel, three_way_labels
+from hoil.algorithms.rewards import REWARD_FORMS, AbsorbingState, learned_reward, terminal_weight
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.algorithms.weighting import (
     ExpertViewDiscriminator,
@@ -107,19 +109,29 @@ class AdversarialConfig:
     bc_batch_size: int = 256
     learning_rate: float = 3e-4
     """The rejection models' and the warm start's step size."""
+    reward: str = "absorbing-logit"
+    """The learned reward's form (:mod:`hoil.algorithms.rewards`): ``absorbing-logit``
+    (DAC: D_w2's logit, absorbing states; survival earns nothing by itself) or
+    ``paper`` (``-log(1 - D_w2)`` in [0, 1], no absorbing state)."""
+    reward_clip: float = 10.0
+    """``absorbing-logit``: the logit's clip (the reward is logit / clip, in [-1, 1])."""
 
     def __post_init__(self) -> None:
         check_option_ranges(
             self,
             counts=("update_every", "rejection_pretrain_steps", "rejection_image_pretrain_steps",
                     "buffer_size", "rejection_epochs", "bc_steps", "bc_batch_size"),
-            positive=("learning_rate",),
+            positive=("learning_rate", "reward_clip"),
             fractions=("coverage",),
             non_negative=("coverage_penalty",),
         )  # fmt: skip
         usable = sorted(set(STRATEGIES) - {"domain-confident"})  # it needs a domain classifier
         if self.strategy not in usable:
             raise OptionError(f"strategy must be one of {', '.join(usable)}, got {self.strategy!r}")
+        if self.reward not in REWARD_FORMS:
+            raise OptionError(
+                f"reward must be one of {', '.join(REWARD_FORMS)}, got {self.reward!r}"
+            )
         if self.positives not in POSITIVES:
             raise OptionError(
                 f"positives must be one of {', '.join(POSITIVES)}, got {self.positives!r}"
@@ -208,6 +220,7 @@ class Adversarial(Method):
         self.d2 = DiscriminatorTrainer(net, c.discriminator, context.generator)  # 3. D_w2
         self._positive_obs_raw, actions, self._positive_weights = self._own_positives(context)
         self._positive_actions = torch.as_tensor(actions)
+        self.absorbing = self._absorbing_state(context)
         if c.rejection:
             self.g2 = self._warm_start_g2(context)  # 4. g2
         if c.warm_start:  # 5. pi_2
@@ -254,6 +267,16 @@ class Adversarial(Method):
         self._metrics.update(stats)
         return evolving.learner_observations, evolving.actions, weights
 
+    def _absorbing_state(self, context: LearnerContext) -> AbsorbingState:
+        """The absorbing state's positive side: D_w2's own positives' episodes that ended
+        by termination, each weighing what its last sample weighs (alpha for IW)."""
+        data = context.demonstrations if self.config.positives == "demonstrations" else (
+            context.evolving
+        )  # fmt: skip
+        weights = self._positive_weights.numpy()
+        terminal = terminal_weight(data.episode_starts, data.terminated, weights)
+        return AbsorbingState(terminal, float(weights.sum()))
+
     def _warm_start_g2(self, context: LearnerContext) -> RejectionModel:
         """g2 on pi_1's ``(o_L, a)``, targets and labels from D_w1 and g1 on their O_E."""
         c = self.config
@@ -285,9 +308,21 @@ class Adversarial(Method):
             stats = self.d2.fit(self.positives(), negatives)
             self._metrics.update({f"disc/{k}": v for k, v in stats.items()})
         self.rollouts += 1
-        d = self.d2.prob(batch.obs, batch.actions)
-        self._metrics["disc/d_learner_mean"] = float(d.mean())
-        return learned_reward(d)
+        return self._rewards(batch)
+
+    def _rewards(self, batch: RolloutBatch) -> torch.Tensor:
+        """3. The rollout's rewards from D_w2 (see :mod:`hoil.algorithms.rewards`)."""
+        c = self.config
+        self.absorbing.observe(batch.terminated)
+        logits = self.d2.logits(batch.obs, batch.actions)
+        terminated = None if batch.terminated is None else torch.as_tensor(batch.terminated)
+        rewards = learned_reward(logits, terminated, self.absorbing.logit, c.reward,
+                                 self.context.gamma, c.reward_clip)  # fmt: skip
+        self._metrics["disc/d_learner_mean"] = float(torch.sigmoid(logits).mean())
+        self._metrics["reward/mean"] = float(rewards.mean())
+        self._metrics["reward/absorbing_logit"] = self.absorbing.logit
+        self._metrics["reward/terminations_per_step"] = self.absorbing.negative_rate
+        return rewards
 
     def _query(self, batch: RolloutBatch) -> None:
         """Query, label the revealed views H/O/N, keep H as positives and all for g2."""
@@ -374,6 +409,7 @@ class Adversarial(Method):
             "queried": self._queried.state(),
             "g2_buffer": self._g2_buffer.state(),
             "new_in_g2_buffer": self._new_in_g2_buffer,
+            "absorbing": self.absorbing.state_dict(),
         }
         if self.g2 is not None:
             state["g2"] = self.g2.state_dict()
@@ -387,5 +423,6 @@ class Adversarial(Method):
         self._queried.load(state["queried"])
         self._g2_buffer.load(state["g2_buffer"])
         self._new_in_g2_buffer = state["new_in_g2_buffer"]
+        self.absorbing.load_state_dict(state["absorbing"])
         if self.g2 is not None:
             self.g2.load_state_dict(state["g2"])

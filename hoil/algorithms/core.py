@@ -84,6 +84,8 @@ class LearnerContext:
     """The method's random source (seeded with the run)."""
     policy: Any = None
     """The learner's SB3 policy (for methods that train it directly: BC, LBC)."""
+    gamma: float = 0.99
+    """The learner's discount (the value of an absorbing state's reward for ever)."""
     log: dict[str, float] = field(default_factory=dict)
 
 
@@ -127,19 +129,6 @@ class Method(ABC):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`state_dict` returned (stateless methods: nothing)."""
         del state
-
-
-REWARD_CAP = float(-np.log(1e-2))
-"""``-log(1 - D)`` is capped where D = 0.99 and divided by the cap: rewards in [0, 1]."""
-
-
-def learned_reward(d: torch.Tensor) -> torch.Tensor:
-    """method.md's default reward ``-log(1 - D)``, scaled into [0, 1] by a fixed cap.
-
-    A fixed map (not per-rollout min-max) keeps the reward of a transition
-    independent of the other transitions in its rollout.
-    """
-    return (-torch.log1p(-d.clamp(0.0, 1.0 - 1e-6))).clamp(max=REWARD_CAP) / REWARD_CAP
 
 
 class _NoHook:
@@ -193,6 +182,7 @@ def build_learner(
         normalize_learner_obs=venv.normalize_obs,
         unnormalize_learner_obs=venv.unnormalize_obs,
         generator=generator,
+        gamma=ppo.gamma,
     )
     hook = _NoHook() if method.uses_true_reward else method.on_rollout
     model = PPO(

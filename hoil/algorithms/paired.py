@@ -11,7 +11,9 @@ Per rollout of the learner (:meth:`PairedViewMethod.on_rollout`):
    oracle reveals their expert views and the pairs join a FIFO buffer.
 3. Every ``update_every``-th rollout the method updates its networks on that
    rollout, the data and the pairs.
-4. The reward is ``-log(1 - D)`` scaled into [0, 1], from the updated networks.
+4. The reward, from the updated networks' expert logit, as the adversarial
+   loop's (:mod:`hoil.algorithms.rewards`: the logit with absorbing states, or
+   the paper's ``-log(1 - D)`` in [0, 1]).
 """
 
 from __future__ import annotations
@@ -24,9 +26,10 @@ import numpy as np
 import torch
 
 from hoil.algorithms.buffers import FifoBuffer
-from hoil.algorithms.core import LearnerContext, Method, learned_reward
+from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queries import STRATEGIES, Querier
+from hoil.algorithms.rewards import REWARD_FORMS, AbsorbingState, learned_reward, terminal_weight
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.algorithms.weighting import ExpertViewScaler
 from hoil.errors import OptionError
@@ -48,14 +51,21 @@ class PairedViewConfig:
     buffer_size: int = 5_000
     """Queried pairs kept."""
     strategy: str = "domain-confident"
+    reward: str = "absorbing-logit"
+    """The learned reward's form, as the adversarial loop's (:mod:`hoil.algorithms.rewards`)."""
+    reward_clip: float = 10.0
 
     def __post_init__(self) -> None:
         check_option_ranges(
             self,
             counts=("batch_size", "epochs", "pretrain_steps", "image_pretrain_steps",
                     "update_every", "buffer_size"),
-            positive=("learning_rate",),
+            positive=("learning_rate", "reward_clip"),
         )  # fmt: skip
+        if self.reward not in REWARD_FORMS:
+            raise OptionError(
+                f"reward must be one of {', '.join(REWARD_FORMS)}, got {self.reward!r}"
+            )
         usable = sorted(set(STRATEGIES) - {"rejection-guided"})  # it needs IWRE's g2
         if self.strategy not in usable:
             raise OptionError(f"strategy must be one of {', '.join(usable)}, got {self.strategy!r}")
@@ -109,6 +119,11 @@ class PairedViewMethod(Method):
         self.pi1_views = self.scaler(evolving.expert_observations)
         self.pi1_raw = evolving.learner_observations
         self.pi1_actions = torch.as_tensor(evolving.actions)
+        # the expert logit's positives are the demonstrations: their absorbing rate
+        ones = np.ones(len(demos))
+        self.absorbing = AbsorbingState(
+            terminal_weight(demos.episode_starts, demos.terminated, ones), float(len(demos))
+        )
         self.build(context)
         steps = (
             self.config.image_pretrain_steps if self.scaler.image else self.config.pretrain_steps
@@ -170,20 +185,28 @@ class PairedViewMethod(Method):
             self._metrics.update(self.train_steps(steps, batch.obs, batch.actions))
         self.rollouts += 1
         expert_logit, domain = self.scores(batch.obs, batch.actions)
-        d = torch.sigmoid(expert_logit)
-        self._metrics["disc/d_learner_mean"] = float(d.mean())
+        self._metrics["disc/d_learner_mean"] = float(torch.sigmoid(expert_logit).mean())
         self._metrics["domain/learner_recognised"] = float((domain > 0.5).float().mean())
-        return learned_reward(d)
+        self.absorbing.observe(batch.terminated)
+        terminated = None if batch.terminated is None else torch.as_tensor(batch.terminated)
+        c = self.config
+        rewards = learned_reward(expert_logit, terminated, self.absorbing.logit, c.reward,
+                                 self.context.gamma, c.reward_clip)  # fmt: skip
+        self._metrics["reward/mean"] = float(rewards.mean())
+        self._metrics["reward/absorbing_logit"] = self.absorbing.logit
+        return rewards
 
     def metrics(self) -> dict[str, float]:
         return dict(self._metrics)
 
     def state_dict(self) -> dict[str, Any]:
         return {"rollouts": self.rollouts, "metrics": dict(self._metrics),
-                "pairs": self.pairs.state(), "nets": self.nets_state()}  # fmt: skip
+                "pairs": self.pairs.state(), "nets": self.nets_state(),
+                "absorbing": self.absorbing.state_dict()}  # fmt: skip
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.rollouts = state["rollouts"]
         self._metrics = dict(state["metrics"])
         self.pairs.load(state["pairs"])
         self.load_nets_state(state["nets"])
+        self.absorbing.load_state_dict(state["absorbing"])

@@ -44,12 +44,16 @@ class RolloutBatch(NamedTuple):
             ask for their expert view).
         step_major_index: ``(n_steps, n_envs)`` positions in the flat arrays, for
             hooks that need the time order.
+        terminated: ``(n,)`` bool, transitions that ended their episode by the env's
+            termination (a fall), not by a time limit (absorbing states, see
+            :mod:`hoil.algorithms.rewards`).
     """
 
     obs: torch.Tensor
     actions: torch.Tensor
     keys: np.ndarray
     step_major_index: np.ndarray
+    terminated: np.ndarray | None = None
 
 
 RolloutHook = Callable[[RolloutBatch], torch.Tensor]
@@ -57,11 +61,13 @@ RolloutHook = Callable[[RolloutBatch], torch.Tensor]
 
 
 class HiddenRewardVecEnv(VecEnvWrapper):
-    """Rewards of 0 to PPO; the keys of the observations actions were taken on."""
+    """Rewards of 0 to PPO; the keys of the observations actions were taken on, and
+    which sub-envs' last step ended by termination (not by a time limit)."""
 
     def __init__(self, venv: VecEnv) -> None:
         super().__init__(venv)
         self.acted_keys = np.full(self.num_envs, -1, dtype=np.int64)
+        self.terminated = np.zeros(self.num_envs, dtype=bool)
 
     def reset(self) -> Any:
         obs = self.venv.reset()
@@ -74,6 +80,8 @@ class HiddenRewardVecEnv(VecEnvWrapper):
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
+        truncated = np.array([bool(info.get("TimeLimit.truncated", False)) for info in infos])
+        self.terminated = np.asarray(dones, dtype=bool) & ~truncated
         return obs, np.zeros_like(rewards), dones, infos
 
 
@@ -95,9 +103,12 @@ class RelabelingRolloutBuffer(RolloutBuffer):
     def reset(self) -> None:
         super().reset()
         self.keys = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
+        self.terminated = np.zeros((self.buffer_size, self.n_envs), dtype=bool)
 
     def add(self, *args: Any, **kwargs: Any) -> None:
+        # PPO adds a transition after its env step: the step's keys and its ending
         self.keys[self.pos] = self.keys_source.acted_keys
+        self.terminated[self.pos] = self.keys_source.terminated
         super().add(*args, **kwargs)
 
     def compute_returns_and_advantage(self, last_values: torch.Tensor, dones: np.ndarray) -> None:
@@ -111,6 +122,7 @@ class RelabelingRolloutBuffer(RolloutBuffer):
             actions=torch.as_tensor(actions),
             keys=self.keys.reshape(n),
             step_major_index=np.arange(n).reshape(self.buffer_size, self.n_envs),
+            terminated=self.terminated.reshape(n),
         )
         rewards = self.hook(batch)
         self.rewards += rewards.detach().cpu().numpy().reshape(self.buffer_size, self.n_envs)

@@ -19,13 +19,21 @@ import numpy as np
 from hoil.errors import HoilError
 
 
-def _check_episodes(episode_starts: np.ndarray, n: int, returns: np.ndarray, what: str) -> None:
+def _check_episodes(
+    episode_starts: np.ndarray,
+    n: int,
+    returns: np.ndarray,
+    what: str,
+    terminated: np.ndarray | None = None,
+) -> None:
     if episode_starts.ndim != 1 or len(episode_starts) < 2:
         raise HoilError(f"{what}: episode_starts must be (n_episodes + 1,) offsets")
     if episode_starts[0] != 0 or episode_starts[-1] != n or np.any(np.diff(episode_starts) < 1):
         raise HoilError(f"{what}: episode_starts must rise from 0 to {n} by >= 1")
     if returns.shape != (len(episode_starts) - 1,):
         raise HoilError(f"{what}: returns must be (n_episodes,) = ({len(episode_starts) - 1},)")
+    if terminated is not None and terminated.shape != returns.shape:
+        raise HoilError(f"{what}: terminated must be (n_episodes,) = ({len(returns)},)")
 
 
 def _check_rows(name: str, array: np.ndarray, n: int, what: str) -> None:
@@ -44,6 +52,8 @@ class Demonstrations:
         episode_starts: ``(n_episodes + 1,)`` int64 offsets; episode ``i`` is
             ``[episode_starts[i], episode_starts[i + 1])``.
         returns: ``(n_episodes,)`` true returns, evaluation only.
+        terminated: ``(n_episodes,)`` bool, whether each episode ended by the env's
+            termination (a fall) rather than a time limit; ``None`` if unknown.
     """
 
     split: str
@@ -51,11 +61,12 @@ class Demonstrations:
     actions: np.ndarray
     episode_starts: np.ndarray
     returns: np.ndarray
+    terminated: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         what = f"{self.split} demonstrations"
         _check_rows("observations", self.observations, len(self.actions), what)
-        _check_episodes(self.episode_starts, len(self.actions), self.returns, what)
+        _check_episodes(self.episode_starts, len(self.actions), self.returns, what, self.terminated)
 
     @property
     def n_episodes(self) -> int:
@@ -76,6 +87,8 @@ class EvolvingData:
         actions: ``(n, *action shape)``.
         episode_starts: ``(n_episodes + 1,)`` offsets.
         returns: ``(n_episodes,)`` true returns, evaluation only.
+        terminated: ``(n_episodes,)`` bool, whether each episode ended by termination;
+            ``None`` if unknown.
     """
 
     split: str
@@ -84,13 +97,14 @@ class EvolvingData:
     actions: np.ndarray
     episode_starts: np.ndarray
     returns: np.ndarray
+    terminated: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         what = f"{self.split} evolving data"
         n = len(self.actions)
         _check_rows("expert_observations", self.expert_observations, n, what)
         _check_rows("learner_observations", self.learner_observations, n, what)
-        _check_episodes(self.episode_starts, n, self.returns, what)
+        _check_episodes(self.episode_starts, n, self.returns, what, self.terminated)
 
     @property
     def n_episodes(self) -> int:

@@ -322,6 +322,7 @@ def load_demonstrations(
         actions=np.concatenate([e.actions for e in episodes]),
         episode_starts=starts,
         returns=np.array([float(np.sum(e.rewards)) for e in episodes]),
+        terminated=np.array([bool(e.terminations[-1]) for e in episodes]),
     )
 
 
@@ -347,4 +348,5 @@ def load_evolving(
         actions=np.concatenate([e.actions for e in episodes]),
         episode_starts=starts,
         returns=np.array([float(np.sum(e.rewards)) for e in episodes]),
+        terminated=np.array([bool(e.terminations[-1]) for e in episodes]),
     )

@@ -1,0 +1,111 @@
+"""The learned reward of a transition, from a discriminator's logit: two forms.
+
+- ``absorbing-logit`` (the default; DAC, Kostrikov et al. 2019): the reward is
+  the discriminator's logit ``log D - log(1 - D)``, clipped to ``[-clip, clip]``
+  and divided by ``clip`` (so it lies in [-1, 1], the scale PPO's value function
+  saw before), and an episode that *terminates* (a fall, not a time limit) moves
+  into an absorbing state whose reward, the same map of the discriminator's
+  learned absorbing logit, is paid for ever after: ``gamma / (1 - gamma)`` times
+  it on the terminal transition, the discounted sum of the absorbing tail that
+  PPO's value of 0 after a terminal step would otherwise cut off. An
+  uninformative discriminator (``D = 0.5`` everywhere) pays 0 for every step and
+  for the absorbing state, so the learned return of an episode does not grow with
+  its length; surviving pays only what the discriminator says surviving is worth.
+- ``paper``: ``-log(1 - D)`` scaled into [0, 1] by a fixed cap, and no absorbing
+  state (method.md's default, the paper's setting). Every step pays something
+  positive, so surviving longer always pays: on Hopper, standing still.
+
+Both are fixed maps of each transition's logit, so a transition's reward does
+not depend on the others in its rollout.
+
+The absorbing state is one point, the same for both sides; a discriminator
+trained by balanced cross-entropy converges there to ``D = f_pos / (f_pos +
+f_neg)``, ``f`` each side's absorbing transitions per sample. :class:`AbsorbingState`
+holds that optimum in closed form instead of a network input: no method's
+network changes, and every method (the adversarial loop, TPIL, GAMA) shares it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+REWARD_FORMS = ("absorbing-logit", "paper")
+PAPER_REWARD_CAP = float(-np.log(1e-2))
+"""``-log(1 - D)`` is capped at this (D = 0.99) and divided by it: [0, 1]."""
+
+
+def learned_reward(
+    logits: torch.Tensor,
+    terminated: torch.Tensor | None = None,
+    absorbing_logit: torch.Tensor | float = 0.0,
+    form: str = "absorbing-logit",
+    gamma: float = 0.99,
+    clip: float = 10.0,
+) -> torch.Tensor:
+    """Rewards ``(n,)`` of ``n`` transitions from their discriminator logits ``(n,)``.
+
+    Args:
+        logits: ``logit D(o, a)`` of each transition.
+        terminated: ``(n,)`` bool, transitions that ended their episode by termination
+            (``absorbing-logit`` adds the absorbing tail's value to them).
+        absorbing_logit: the discriminator's logit of the absorbing state.
+        form: one of :data:`REWARD_FORMS`.
+        gamma: the learner's discount (the absorbing tail's value).
+        clip: ``absorbing-logit``'s clip of the logit.
+    """
+    if form == "paper":
+        d = torch.sigmoid(logits)
+        return (-torch.log1p(-d.clamp(0.0, 1.0 - 1e-6))).clamp(max=PAPER_REWARD_CAP) / (
+            PAPER_REWARD_CAP
+        )
+    if form != "absorbing-logit":
+        raise ValueError(f"reward form must be one of {', '.join(REWARD_FORMS)}, got {form!r}")
+    rewards = logits.clamp(-clip, clip) / clip
+    if terminated is not None and bool(terminated.any()):
+        tail = torch.as_tensor(absorbing_logit, dtype=rewards.dtype).clamp(-clip, clip) / clip
+        rewards = rewards + terminated.to(rewards.dtype) * tail * gamma / (1.0 - gamma)
+    return rewards
+
+
+def terminal_weight(episode_starts: np.ndarray, terminated: np.ndarray | None,
+                    weights: np.ndarray) -> float:  # fmt: skip
+    """The weight of a data set's absorbing transitions: one per episode that ended by
+    termination, weighing what its last transition weighs (``weights``: ``(n,)``)."""
+    if terminated is None or not terminated.any():
+        return 0.0
+    last = np.asarray(episode_starts[1:]) - 1
+    return float(np.asarray(weights, dtype=np.float64)[last[np.asarray(terminated)]].sum())
+
+
+class AbsorbingState:
+    """DAC's absorbing state for a discriminator: its logit from both sides' rates.
+
+    Args:
+        positive_terminal_weight: the positives' absorbing weight (:func:`terminal_weight`).
+        positive_weight: the positives' total weight (their absorbing rate's denominator).
+        smoothing: added to both rates (no side ever terminated: logit 0).
+    """
+
+    def __init__(
+        self, positive_terminal_weight: float, positive_weight: float, smoothing: float = 1e-4
+    ) -> None:
+        self.positive_rate = positive_terminal_weight / max(positive_weight, 1e-12)
+        self.negative_rate = 0.0
+        self.smoothing = smoothing
+
+    def observe(self, terminated: np.ndarray | None) -> None:
+        """The negatives' rate: the learner's terminations per sample in a rollout."""
+        if terminated is not None and len(terminated):
+            self.negative_rate = float(np.mean(terminated))
+
+    @property
+    def logit(self) -> float:
+        eps = self.smoothing
+        return float(np.log((self.positive_rate + eps) / (self.negative_rate + eps)))
+
+    def state_dict(self) -> dict[str, float]:
+        return {"negative_rate": self.negative_rate}
+
+    def load_state_dict(self, state: dict[str, float]) -> None:
+        self.negative_rate = float(state["negative_rate"])
