@@ -80,7 +80,10 @@ def test_paired_methods_query_within_the_budget(
     policy = tmp_path / "policy.npz"
     random_zoo_policy("Hopper-v5", "state", seed=1, deterministic=True).save(policy)
     config = RunConfig(
-        env="Hopper", method=method, method_options={"pretrain_steps": 50}, budget_ratio=0.05,
+        env="Hopper", method=method, budget_ratio=0.05,
+        # a rule that always finds candidates: domain-confident may find none in so short
+        # a run once pi_1's statistics normalise both domains alike
+        method_options={"pretrain_steps": 50, "strategy": "lowest-margin"},
         data=DataConfig(demos=2, evolving=2, expert=str(policy), pi1=str(policy)),
         schedule=ScheduleConfig(steps=2048, segment_steps=512),
         evaluation=EvaluationConfig(episodes=1),

@@ -24,8 +24,10 @@ Setup, Algorithm 1 (:meth:`Adversarial.setup`):
 1. D_w1 on ``(o_E, a)``: demonstrations against pi_1's expert views (Eq. 5),
    when anything needs it (weights, rejection, queries).
 2. g1 by the selective loss (Eq. 17) against D_w1 (rejection only).
-3. D_w2; pi_1's ``(o_L, a)`` as its positives, weighted by alpha (Eq. 8) or 1.
-4. g2 warm-started on pi_1's ``(o_L, a)`` with their three-way labels (rejection).
+3. D_w2; pi_1's ``(o_L, a)`` as its positives, weighted by alpha (Eq. 8) or 1;
+   warm-started on them against pi_1's samples unweighted (``d2_warm_start_steps``).
+4. g2 warm-started on pi_1's ``(o_L, a)`` with their three-way labels (rejection),
+   reading the warm-started D_w2.
 5. pi_2 warm-started by weighted behaviour cloning of pi_1 (warm start).
 
 Each rollout, Algorithm 2 (:meth:`Adversarial.on_rollout`):
@@ -58,7 +60,7 @@ from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queries import STRATEGIES, Querier
 from hoil.algorithms.rejection import H, Labeller, RejectionModel, three_way_labels
 from hoil.algorithms.rewards import REWARD_FORMS, AbsorbingState, learned_reward, terminal_weight
-from hoil.algorithms.rollout import RolloutBatch
+from hoil.algorithms.rollout import RolloutBatch, current_obs
 from hoil.algorithms.weighting import (
     ExpertViewDiscriminator,
     WeightingConfig,
@@ -75,8 +77,11 @@ POSITIVES = ("pi1", "demonstrations")
 class AdversarialConfig:
     """Every setting of the adversarial loop; the presets (:data:`PRESETS`) set the switches."""
 
-    discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
-    """D_w2 (and the rejection models' network sizes and batch size)."""
+    discriminator: DiscriminatorConfig = field(
+        default_factory=lambda: DiscriminatorConfig(gradient_penalty=10.0)
+    )
+    """D_w2 (and the rejection models' network sizes and batch size); a gradient
+    penalty of 10 (DAC's) by default, 0 to turn it off."""
     update_every: int = 3
     """Rollouts per D_w2 update (3 = the paper's 3 : 1)."""
     weighting: WeightingConfig = field(default_factory=WeightingConfig)
@@ -115,15 +120,24 @@ class AdversarialConfig:
     ``paper`` (``-log(1 - D_w2)`` in [0, 1], no absorbing state)."""
     reward_clip: float = 10.0
     """``absorbing-logit``: the logit's clip (the reward is logit / clip, in [-1, 1])."""
+    d2_warm_start_steps: int = 500
+    """Minibatches of D_w2's warm start before training (and before g2's, which reads
+    D_w2): its positives (pi_1, alpha-weighted where weighted) against pi_1's samples
+    unweighted, so that it starts at ``alpha / (1 + alpha)`` (IW) or 0.5 (GAIL) on
+    pi_1's support; the supplement pretrains D_w2 for every method. 0: none."""
+    consistent_normalization: bool = True
+    """D_w2 sees the rollout's observations normalised with the statistics its
+    positives are normalised with (the current ones); ``False``: as the policy saw
+    them, each step's own statistics (the earlier behaviour)."""
 
     def __post_init__(self) -> None:
         check_option_ranges(
             self,
             counts=("update_every", "rejection_pretrain_steps", "rejection_image_pretrain_steps",
                     "buffer_size", "rejection_epochs", "bc_steps", "bc_batch_size"),
+            non_negative=("coverage_penalty", "d2_warm_start_steps"),
             positive=("learning_rate", "reward_clip"),
             fractions=("coverage",),
-            non_negative=("coverage_penalty",),
         )  # fmt: skip
         usable = sorted(set(STRATEGIES) - {"domain-confident"})  # it needs a domain classifier
         if self.strategy not in usable:
@@ -221,6 +235,8 @@ class Adversarial(Method):
         self._positive_obs_raw, actions, self._positive_weights = self._own_positives(context)
         self._positive_actions = torch.as_tensor(actions)
         self.absorbing = self._absorbing_state(context)
+        if c.d2_warm_start_steps and c.positives == "pi1":
+            self._warm_start_d2()
         if c.rejection:
             self.g2 = self._warm_start_g2(context)  # 4. g2
         if c.warm_start:  # 5. pi_2
@@ -267,6 +283,13 @@ class Adversarial(Method):
         self._metrics.update(stats)
         return evolving.learner_observations, evolving.actions, weights
 
+    def _warm_start_d2(self) -> None:
+        """D_w2 on pi_1's data: its positives against the same samples unweighted."""
+        positives = self.positives()
+        negatives = Samples(positives.obs, positives.actions, torch.ones(len(positives)))
+        stats = self.d2.fit(positives, negatives, steps=self.config.d2_warm_start_steps)
+        self._metrics.update({f"d2_warm_start/{k}": v for k, v in stats.items()})
+
     def _absorbing_state(self, context: LearnerContext) -> AbsorbingState:
         """The absorbing state's positive side: D_w2's own positives' episodes that ended
         by termination, each weighing what its last sample weighs (alpha for IW)."""
@@ -301,20 +324,24 @@ class Adversarial(Method):
     # ---------------------------------------------------- Algorithm 2: a rollout
 
     def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
+        c = self.config
+        obs = current_obs(batch, self.context.normalize_learner_obs) if (
+            c.consistent_normalization
+        ) else batch.obs  # fmt: skip
         if self.querier.active:
-            self._query(batch)
-        if self.rollouts % self.config.update_every == 0:
-            negatives = Samples(batch.obs, batch.actions, torch.ones(len(batch.obs)))
+            self._query(batch, obs)
+        if self.rollouts % c.update_every == 0:
+            negatives = Samples(obs, batch.actions, torch.ones(len(obs)))
             stats = self.d2.fit(self.positives(), negatives)
             self._metrics.update({f"disc/{k}": v for k, v in stats.items()})
         self.rollouts += 1
-        return self._rewards(batch)
+        return self._rewards(batch, obs)
 
-    def _rewards(self, batch: RolloutBatch) -> torch.Tensor:
+    def _rewards(self, batch: RolloutBatch, obs: torch.Tensor) -> torch.Tensor:
         """3. The rollout's rewards from D_w2 (see :mod:`hoil.algorithms.rewards`)."""
         c = self.config
         self.absorbing.observe(batch.terminated)
-        logits = self.d2.logits(batch.obs, batch.actions)
+        logits = self.d2.logits(obs, batch.actions)
         terminated = None if batch.terminated is None else torch.as_tensor(batch.terminated)
         rewards = learned_reward(logits, terminated, self.absorbing.logit, c.reward,
                                  self.context.gamma, c.reward_clip)  # fmt: skip
@@ -324,13 +351,13 @@ class Adversarial(Method):
         self._metrics["reward/terminations_per_step"] = self.absorbing.negative_rate
         return rewards
 
-    def _query(self, batch: RolloutBatch) -> None:
+    def _query(self, batch: RolloutBatch, obs: torch.Tensor) -> None:
         """Query, label the revealed views H/O/N, keep H as positives and all for g2."""
         if not self.querier.can_ask():
             self._metrics["queries/asked_this_rollout"] = 0
             return
-        d2 = self.d2.prob(batch.obs, batch.actions).numpy()
-        g2 = None if self.g2 is None else self.g2.accept(batch.obs, batch.actions).numpy()
+        d2 = self.d2.prob(obs, batch.actions).numpy()
+        g2 = None if self.g2 is None else self.g2.accept(obs, batch.actions).numpy()
         queried = self.querier.ask(batch, d2, g2)
         self._metrics["queries/asked_this_rollout"] = 0 if queried is None else len(queried.picks)
         if queried is None:

@@ -54,10 +54,15 @@ class PPOConfig:
     net_arch: tuple[int, ...] = (64, 64)
     normalize_observations: bool = True
     """VecNormalize's running mean/std on O_L, for the policy and the discriminators."""
+    normalizer_from_pi1: bool = True
+    """Start VecNormalize's statistics from pi_1's learner view (the evolving data),
+    before the method's setup, so that a warm start clones pi_1 under the statistics
+    the policy then acts with (``False``: mean 0, variance 1 until the first steps).
+    Methods with the true reward (PPO-L) never see pi_1's data and start from 0/1."""
 
     def ppo_kwargs(self) -> dict[str, Any]:
         kwargs = asdict(self)
-        for key in ("n_envs", "net_arch", "normalize_observations"):
+        for key in ("n_envs", "net_arch", "normalize_observations", "normalizer_from_pi1"):
             kwargs.pop(key)
         return kwargs
 
@@ -201,5 +206,9 @@ def build_learner(
         **{**ppo.ppo_kwargs(), **method.ppo_overrides},
     )
     context.policy = model.policy
+    if norm_obs and ppo.normalizer_from_pi1 and not method.uses_true_reward:
+        data = evolving.learner_observations.reshape(len(evolving), -1).astype(np.float64)
+        venv.obs_rms.mean, venv.obs_rms.var = data.mean(0), data.var(0)
+        venv.obs_rms.count = float(len(data))
     method.setup(context)
     return model, context

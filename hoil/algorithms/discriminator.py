@@ -45,10 +45,18 @@ class DiscriminatorConfig:
     epochs: int = 5
     """Passes over the negatives per update (one pass over a rollout is too few:
     GAIL on the point-target test task stalls with 1 and learns with 10)."""
+    gradient_penalty: float = 0.0
+    """Weight of a gradient penalty on the logit, ``E[(||grad l(x)|| - 1)^2]`` at
+    points between a positive and a negative (WGAN-GP, as DAC uses; 0: none). A
+    smoother discriminator stays nearer 0.5 away from both sides' data."""
 
     def __post_init__(self) -> None:
         check_option_ranges(
-            self, counts=("batch_size", "epochs"), positive=("learning_rate",), layers=("hidden",)
+            self,
+            counts=("batch_size", "epochs"),
+            positive=("learning_rate",),
+            non_negative=("gradient_penalty",),
+            layers=("hidden",),
         )
 
 
@@ -84,6 +92,21 @@ class DiscriminatorTrainer:
             if steps is None and len(batches) >= self.config.epochs * -(-n // size):
                 return batches
 
+    def _penalty(
+        self, obs_a: torch.Tensor, act_a: torch.Tensor, obs_b: torch.Tensor, act_b: torch.Tensor
+    ) -> torch.Tensor:
+        """``E[(||grad_x l(x)|| - 1)^2]`` at random points between paired samples, in
+        the network's input space (observations and encoded actions)."""
+        n = min(len(obs_a), len(obs_b))
+        mix = torch.rand((n, 1), generator=self.generator)
+        obs = (mix * obs_a[:n].float() + (1 - mix) * obs_b[:n].float()).requires_grad_(True)
+        acts_a, acts_b = self.net.encode_actions(act_a[:n]), self.net.encode_actions(act_b[:n])
+        acts = (mix * acts_a + (1 - mix) * acts_b).requires_grad_(True)
+        logits = self.net.forward_encoded(obs, acts)
+        grads = torch.autograd.grad(logits.sum(), (obs, acts), create_graph=True)
+        norm = torch.cat([g.reshape(n, -1) for g in grads], 1).norm(dim=1)
+        return ((norm - 1) ** 2).mean()
+
     def fit(
         self, positives: Samples, negatives: Samples, steps: int | None = None
     ) -> dict[str, float]:
@@ -105,6 +128,11 @@ class DiscriminatorTrainer:
                     logits_neg, torch.zeros_like(logits_neg), weight=negatives.weights[neg]
                 )
             ) / 2
+            if self.config.gradient_penalty > 0:
+                loss = loss + self.config.gradient_penalty * self._penalty(
+                    positives.obs[pos], positives.actions[pos],
+                    negatives.obs[neg], negatives.actions[neg],
+                )  # fmt: skip
             descend(self.optimizer, loss)
             losses.append(loss.detach())
         acc_pos = (self.prob(positives.obs, positives.actions) > 0.5).float().mean()

@@ -105,7 +105,12 @@ class ObsActDiscriminator(nn.Module):
 
     def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Logits, shape ``(B,)``."""
-        x = torch.cat([self.encoder(obs).float(), self.encode_actions(actions)], dim=1)
+        return self.forward_encoded(obs, self.encode_actions(actions))
+
+    def forward_encoded(self, obs: torch.Tensor, encoded_actions: torch.Tensor) -> torch.Tensor:
+        """Logits of observations and already encoded actions (one-hot or clipped),
+        shape ``(B,)``: the gradient penalty differentiates through both."""
+        x = torch.cat([self.encoder(obs).float(), encoded_actions], dim=1)
         return self.net(x).squeeze(-1)
 
 

@@ -30,7 +30,7 @@ from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queries import STRATEGIES, Querier
 from hoil.algorithms.rewards import REWARD_FORMS, AbsorbingState, learned_reward, terminal_weight
-from hoil.algorithms.rollout import RolloutBatch
+from hoil.algorithms.rollout import RolloutBatch, current_obs
 from hoil.algorithms.weighting import ExpertViewScaler
 from hoil.errors import OptionError
 
@@ -54,6 +54,8 @@ class PairedViewConfig:
     reward: str = "absorbing-logit"
     """The learned reward's form, as the adversarial loop's (:mod:`hoil.algorithms.rewards`)."""
     reward_clip: float = 10.0
+    consistent_normalization: bool = True
+    """As the adversarial loop's: the rollout normalised with the current statistics."""
 
     def __post_init__(self) -> None:
         check_option_ranges(
@@ -164,11 +166,11 @@ class PairedViewMethod(Method):
 
     # -------------------------------------------------------------- training
 
-    def query(self, batch: RolloutBatch) -> None:
+    def query(self, batch: RolloutBatch, obs: torch.Tensor) -> None:
         if not self.querier.can_ask():
             self._metrics["queries/asked_this_rollout"] = 0
             return
-        expert_logit, domain = self.scores(batch.obs, batch.actions)
+        expert_logit, domain = self.scores(obs, batch.actions)
         d = torch.sigmoid(expert_logit).numpy()
         queried = self.querier.ask(batch, d, None, domain.numpy())
         self._metrics["queries/asked_this_rollout"] = 0 if queried is None else len(queried.picks)
@@ -179,17 +181,20 @@ class PairedViewMethod(Method):
             )
 
     def on_rollout(self, batch: RolloutBatch) -> torch.Tensor:
-        self.query(batch)
-        if self.rollouts % self.config.update_every == 0:
-            steps = self.config.epochs * -(-len(batch.obs) // self.config.batch_size)
-            self._metrics.update(self.train_steps(steps, batch.obs, batch.actions))
+        c = self.config
+        obs = current_obs(batch, self.context.normalize_learner_obs) if (
+            c.consistent_normalization
+        ) else batch.obs  # fmt: skip
+        self.query(batch, obs)
+        if self.rollouts % c.update_every == 0:
+            steps = c.epochs * -(-len(obs) // c.batch_size)
+            self._metrics.update(self.train_steps(steps, obs, batch.actions))
         self.rollouts += 1
-        expert_logit, domain = self.scores(batch.obs, batch.actions)
+        expert_logit, domain = self.scores(obs, batch.actions)
         self._metrics["disc/d_learner_mean"] = float(torch.sigmoid(expert_logit).mean())
         self._metrics["domain/learner_recognised"] = float((domain > 0.5).float().mean())
         self.absorbing.observe(batch.terminated)
         terminated = None if batch.terminated is None else torch.as_tensor(batch.terminated)
-        c = self.config
         rewards = learned_reward(expert_logit, terminated, self.absorbing.logit, c.reward,
                                  self.context.gamma, c.reward_clip)  # fmt: skip
         self._metrics["reward/mean"] = float(rewards.mean())

@@ -214,5 +214,8 @@ class Querier:
         if len(picks) == 0:
             return None
         views = self.oracle.reveal(batch.keys[picks])
-        raw = self.unnormalize(batch.obs[picks].numpy())
+        if batch.raw_obs is not None:
+            raw = batch.raw_obs[picks]
+        else:  # a batch without raw observations: undo the normalisation
+            raw = self.unnormalize(batch.obs[picks].numpy())
         return Queried(picks, views, raw, batch.actions[picks])

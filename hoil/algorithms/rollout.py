@@ -47,6 +47,9 @@ class RolloutBatch(NamedTuple):
         terminated: ``(n,)`` bool, transitions that ended their episode by the env's
             termination (a fall), not by a time limit (absorbing states, see
             :mod:`hoil.algorithms.rewards`).
+        raw_obs: ``(n, *O_L shape)`` float64, the observations before normalisation
+            (``obs`` were normalised with the statistics of their own step; a method
+            that compares them with its data normalises both alike: :func:`current_obs`).
     """
 
     obs: torch.Tensor
@@ -54,6 +57,16 @@ class RolloutBatch(NamedTuple):
     keys: np.ndarray
     step_major_index: np.ndarray
     terminated: np.ndarray | None = None
+    raw_obs: np.ndarray | None = None
+
+
+def current_obs(batch: RolloutBatch, normalize: Callable[[np.ndarray], np.ndarray]) -> torch.Tensor:
+    """``(n, *O_L)`` float32: the rollout's observations normalised with the policy's
+    *current* statistics, as the method's data (pi_1's, the queried samples) are;
+    ``batch.obs`` where the raw ones were not recorded."""
+    if batch.raw_obs is None:
+        return batch.obs
+    return torch.as_tensor(np.asarray(normalize(batch.raw_obs)), dtype=torch.float32)
 
 
 RolloutHook = Callable[[RolloutBatch], torch.Tensor]
@@ -61,25 +74,31 @@ RolloutHook = Callable[[RolloutBatch], torch.Tensor]
 
 
 class HiddenRewardVecEnv(VecEnvWrapper):
-    """Rewards of 0 to PPO; the keys of the observations actions were taken on, and
-    which sub-envs' last step ended by termination (not by a time limit)."""
+    """Rewards of 0 to PPO; the keys and the raw (unnormalised: this wrapper sits
+    under VecNormalize) observations that actions were taken on, and which sub-envs'
+    last step ended by termination (not by a time limit)."""
 
     def __init__(self, venv: VecEnv) -> None:
         super().__init__(venv)
         self.acted_keys = np.full(self.num_envs, -1, dtype=np.int64)
         self.terminated = np.zeros(self.num_envs, dtype=bool)
+        self.acted_raw_obs: np.ndarray | None = None
+        self._raw_obs: np.ndarray | None = None
 
     def reset(self) -> Any:
         obs = self.venv.reset()
         self.acted_keys = self.venv.obs_keys.copy()  # type: ignore[attr-defined]
+        self._raw_obs = np.array(obs, dtype=np.float64)
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
         self.acted_keys = self.venv.obs_keys.copy()  # type: ignore[attr-defined]
+        self.acted_raw_obs = self._raw_obs
         self.venv.step_async(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
+        self._raw_obs = np.array(obs, dtype=np.float64)  # the next action's (after a reset)
         truncated = np.array([bool(info.get("TimeLimit.truncated", False)) for info in infos])
         self.terminated = np.asarray(dones, dtype=bool) & ~truncated
         return obs, np.zeros_like(rewards), dones, infos
@@ -104,11 +123,18 @@ class RelabelingRolloutBuffer(RolloutBuffer):
         super().reset()
         self.keys = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
         self.terminated = np.zeros((self.buffer_size, self.n_envs), dtype=bool)
+        self.raw_obs = np.zeros((self.buffer_size, self.n_envs, *self.obs_shape))
+        self._raw_recorded = True
 
     def add(self, *args: Any, **kwargs: Any) -> None:
-        # PPO adds a transition after its env step: the step's keys and its ending
+        # PPO adds a transition after its env step: the step's keys, raw obs and ending
         self.keys[self.pos] = self.keys_source.acted_keys
         self.terminated[self.pos] = self.keys_source.terminated
+        raw = getattr(self.keys_source, "acted_raw_obs", None)
+        if raw is None:
+            self._raw_recorded = False
+        else:
+            self.raw_obs[self.pos] = raw.reshape(self.n_envs, *self.obs_shape)
         super().add(*args, **kwargs)
 
     def compute_returns_and_advantage(self, last_values: torch.Tensor, dones: np.ndarray) -> None:
@@ -123,6 +149,7 @@ class RelabelingRolloutBuffer(RolloutBuffer):
             keys=self.keys.reshape(n),
             step_major_index=np.arange(n).reshape(self.buffer_size, self.n_envs),
             terminated=self.terminated.reshape(n),
+            raw_obs=self.raw_obs.reshape(n, *self.obs_shape) if self._raw_recorded else None,
         )
         rewards = self.hook(batch)
         self.rewards += rewards.detach().cpu().numpy().reshape(self.buffer_size, self.n_envs)

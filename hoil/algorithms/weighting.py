@@ -42,9 +42,24 @@ class WeightingConfig:
     CPU, and 500 x 256 is still ~8 passes over 20 Qbert trajectories
     (``benchmarks/atari_pretrain.py`` measures the time)."""
     clip: float = 10.0
+    early_stopping: bool = True
+    """Hold out some episodes of each side and keep D_w1 where its held-out loss was
+    lowest (a calibrated D_w1: after a fixed 2,000 steps it called 53-80% of the
+    learner's own samples expert). ``False``: the fixed step count, every episode."""
+    held_out: float = 0.2
+    """Share of each side's episodes held out (at least one, none if a side has only
+    one episode; 0: none, the fixed step count)."""
+    check_every: int = 100
+    """Minibatches between held-out checks."""
+    patience: int = 3
+    """Checks without a new best before stopping."""
 
     def __post_init__(self) -> None:
-        check_option_ranges(self, counts=("pretrain_steps", "image_pretrain_steps"))
+        check_option_ranges(
+            self,
+            counts=("pretrain_steps", "image_pretrain_steps", "check_every", "patience"),
+            fractions=("held_out",),
+        )
         if not (isinstance(self.clip, int | float) and self.clip > 0):  # inf: no clipping
             raise OptionError(f"clip must be a number > 0, got {self.clip!r}")
 
@@ -103,6 +118,52 @@ class ExpertViewDiscriminator:
         """Eq. 5: expert demonstrations (1) against pi_1 under O_E (0)."""
         return self.trainer.fit(self.demonstrations, self.pi1, steps=steps)
 
+    def pretrain_early_stopped(
+        self,
+        max_steps: int,
+        demo_starts: np.ndarray,
+        pi1_starts: np.ndarray,
+        config: WeightingConfig,
+    ) -> dict[str, float]:
+        """Eq. 5 on all but the held-out episodes of each side, checked every
+        ``check_every`` steps on the held-out ones by their balanced cross-entropy;
+        D_w1 is left at the best check's weights. Returns its numbers."""
+        train_d, held_d = _episode_split(demo_starts, config.held_out)
+        train_p, held_p = _episode_split(pi1_starts, config.held_out)
+        if not (len(held_d) and len(held_p)):
+            return {**self.pretrain(max_steps), "stopped_at": float(max_steps)}
+        train = (_subset(self.demonstrations, train_d), _subset(self.pi1, train_p))
+        held = (_subset(self.demonstrations, held_d), _subset(self.pi1, held_p))
+        best, best_state, best_step, waited, done = np.inf, None, 0, 0, 0
+        stats: dict[str, float] = {}
+        while done < max_steps and waited < config.patience:
+            steps = min(config.check_every, max_steps - done)
+            stats = self.trainer.fit(*train, steps=steps)
+            done += steps
+            loss = self._balanced_loss(*held)
+            if loss < best:
+                best, best_step, waited = loss, done, 0
+                best_state = {k: v.clone() for k, v in self.trainer.net.state_dict().items()}
+            else:
+                waited += 1
+        if best_state is not None:
+            self.trainer.net.load_state_dict(best_state)
+        d_expert = torch.sigmoid(self.logits(held[0].obs, held[0].actions))
+        d_pi1 = torch.sigmoid(self.logits(held[1].obs, held[1].actions))
+        return {
+            **stats,
+            "stopped_at": float(best_step),
+            "heldout_loss": float(best),
+            "heldout_accuracy_expert": float((d_expert > 0.5).float().mean()),
+            "heldout_accuracy_pi1": float((d_pi1 <= 0.5).float().mean()),
+        }
+
+    def _balanced_loss(self, positives: Samples, negatives: Samples) -> float:
+        bce = torch.nn.functional.binary_cross_entropy_with_logits
+        pos = self.logits(positives.obs, positives.actions)
+        neg = self.logits(negatives.obs, negatives.actions)
+        return float((bce(pos, torch.ones_like(pos)) + bce(neg, torch.zeros_like(neg))) / 2)
+
     def logits(self, views: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         return batched_logits(self.trainer.net, views, actions)
 
@@ -137,7 +198,33 @@ def pretrained_d1(
     d1 = ExpertViewDiscriminator(demonstrations, evolving, action_space, config.discriminator,
                                  generator)  # fmt: skip
     steps = config.image_pretrain_steps if d1.image else config.pretrain_steps
-    return d1, {f"d1/{k}": v for k, v in d1.pretrain(steps).items()}
+    if config.early_stopping:
+        stats = d1.pretrain_early_stopped(
+            steps, demonstrations.episode_starts, evolving.episode_starts, config
+        )
+    else:
+        stats = d1.pretrain(steps)
+    return d1, {f"d1/{k}": v for k, v in stats.items()}
+
+
+def _episode_split(starts: np.ndarray, share: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample indices of the kept and the held-out episodes: every k-th episode is held
+    out, ``round(share * n)`` of ``n`` (at least one, none if ``n < 2``)."""
+    n = len(starts) - 1
+    n_held = 0 if n < 2 or share <= 0 else min(n - 1, max(1, round(share * n)))
+    held_episodes = set(np.linspace(n - 1, 0, n_held, endpoint=False).round().astype(int)) if (
+        n_held
+    ) else set()  # fmt: skip
+    kept, held = [], []
+    for i in range(n):
+        (held if i in held_episodes else kept).append(np.arange(starts[i], starts[i + 1]))
+    empty = np.zeros(0, dtype=np.int64)
+    return (np.concatenate(kept) if kept else empty), (np.concatenate(held) if held else empty)
+
+
+def _subset(samples: Samples, index: np.ndarray) -> Samples:
+    idx = torch.as_tensor(index)
+    return Samples(samples.obs[idx], samples.actions[idx], samples.weights[idx])
 
 
 def pi1_alpha(d1: ExpertViewDiscriminator, clip: float) -> tuple[torch.Tensor, dict[str, float]]:

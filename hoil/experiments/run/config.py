@@ -188,5 +188,6 @@ def check_ppo_config(ppo: PPOConfig) -> None:
     arch = ppo.net_arch
     if not isinstance(arch, tuple | list) or not all(integer(n) and n >= 1 for n in arch):
         refuse("net_arch", "a list of positive layer widths")
-    if not isinstance(ppo.normalize_observations, bool):
-        refuse("normalize_observations", "true or false")
+    for name in ("normalize_observations", "normalizer_from_pi1"):
+        if not isinstance(getattr(ppo, name), bool):
+            refuse(name, "true or false")

@@ -260,13 +260,10 @@ class Run:
             plot_hon(rows, self.out / "hon.png", title)
 
     def _train_offline(self) -> list[dict[str, Any]]:
-        """BC: fit the policy on the data (normaliser from pi_1's O_L), evaluate once;
+        """BC: fit the policy on the data (the normaliser holds pi_1's O_L statistics:
+        :attr:`~hoil.algorithms.core.PPOConfig.normalizer_from_pi1`), evaluate once;
         a ``state.json`` of its one row marks the run finished."""
         started = time.monotonic()
-        venv = self.model.get_env()
-        data = self.context.evolving.learner_observations
-        venv.obs_rms.mean, venv.obs_rms.var = data.mean(0), data.var(0)
-        venv.obs_rms.count = float(len(data))
         self.method.fit_policy(self.model.policy, self.context)  # type: ignore[attr-defined]
         row = {
             "step": 0,
