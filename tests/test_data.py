@@ -180,3 +180,25 @@ def test_cli_data_make(tmp_path: Path, hopper_policy: str, capsys: pytest.Captur
     assert main([*args, "--expert", "nonsense"]) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith("hoil: error: policy must be") and "\n" not in err
+
+
+def test_a_mixture_mixes_the_expert_it_names_and_a_run_mixes_its_own(tmp_path: Path) -> None:
+    """``mixture:D`` mixes the strong expert; ``mixture:D:paper`` the paper-strength one,
+    which is what a run with ``--expert paper`` asks for (issue 14's deviation)."""
+    from hoil.data.datasets import evolving_policy, resolve_policy
+    from hoil.splits import load_split
+
+    split = load_split("Hopper")
+    strong = resolve_policy(split, "mixture:1")[2]
+    paper = resolve_policy(split, "mixture:1:paper")[2]
+    assert (
+        strong["sha256"] != paper["sha256"] and "paper with probability 1" in paper["description"]
+    )
+    assert evolving_policy("mixture:0.5", "paper") == "mixture:0.5:paper"
+    assert evolving_policy("mixture:0.5", "expert") == "mixture:0.5"
+    assert evolving_policy("pi1", "paper") == "pi1"  # pi_1 itself is not a mixture
+    with pytest.raises(HoilError, match="mixes an expert, not pi1"):
+        resolve_policy(split, "mixture:0.5:pi1")
+    spec = DatasetSpec("Hopper-v5", "evolving", 1, 0, "mixture:1:paper", max_episode_steps=5)
+    made = make_dataset(spec, tmp_path)
+    assert "mixture1paper" in made.name

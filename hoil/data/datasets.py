@@ -53,7 +53,8 @@ class DatasetSpec:
     policy: str = ""
     """``"expert"``, ``"paper"`` or ``"pi1"`` (a shipped zoo policy), ``"mixture:D"``
     (with probability D the expert's action, else a uniformly random one: the
-    paper's Eq. 2), or the path of a zoo policy file. Empty: the kind's default."""
+    paper's Eq. 2; ``mixture:D:paper`` or ``mixture:D:FILE.npz`` mixes that expert),
+    or the path of a zoo policy file. Empty: the kind's default."""
     max_episode_steps: int | None = None
     """Truncate episodes here; ``None``: Atari 4,500, MuJoCo the env's limit."""
 
@@ -100,6 +101,14 @@ def _file_digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def evolving_policy(pi1: str, expert: str) -> str:
+    """pi_1's dataset policy for a run whose demonstrations come from ``expert``: a
+    ``mixture:D`` mixes that expert (``mixture:D:paper``), not always the strong one."""
+    if pi1.startswith("mixture:") and pi1.count(":") == 1 and expert != "expert":
+        return f"{pi1}:{expert}"
+    return pi1
+
+
 def load_zoo_policy(split: Split, policy: str) -> tuple[ZooPolicy, Path]:
     """``(policy, its file)`` of ``expert``, ``paper``, ``pi1`` (shipped) or a ``.npz``."""
     if policy.endswith(".npz"):
@@ -119,13 +128,17 @@ def load_zoo_policy(split: Split, policy: str) -> tuple[ZooPolicy, Path]:
 def resolve_policy(split: Split, policy: str) -> tuple[Actor, str, dict[str, Any]]:
     """``(actor, acts_on, identity)`` of a dataset's policy spec."""
     if policy.startswith("mixture:"):
+        _, _, rest = policy.partition(":")
+        share, _, strong = rest.partition(":")  # mixture:D or mixture:D:EXPERT
         try:
-            delta = float(policy.split(":", 1)[1])
+            delta = float(share)
         except ValueError:
             delta = float("nan")
         if not 0.0 <= delta <= 1.0:
             raise HoilError(f"mixture:D needs 0 <= D <= 1, got {policy!r}")
-        expert, path = _zoo_policy(split, "expert")
+        if strong == "pi1":
+            raise HoilError(f"mixture:D:EXPERT mixes an expert, not pi1: {policy!r}")
+        expert, path = load_zoo_policy(split, strong or "expert")
         weak = random_actor(split, expert.acts_on)
 
         def mixed(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -134,7 +147,8 @@ def resolve_policy(split: Split, policy: str) -> tuple[Actor, str, dict[str, Any
             return np.where(pick.reshape(-1, *[1] * (strong.ndim - 1)), strong, random)
 
         identity = {
-            "description": f"mixture: expert with probability {delta}, else uniform random",
+            "description": f"mixture: {strong or 'expert'} with probability {delta}, "
+            "else uniform random",
             "sha256": _file_digest(path),
         }
         return mixed, expert.acts_on, identity

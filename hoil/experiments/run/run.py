@@ -21,7 +21,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from hoil.algorithms.core import build_learner
 from hoil.algorithms.registry import make_method
-from hoil.data.datasets import load_demonstrations, load_evolving, load_zoo_policy
+from hoil.data.datasets import (
+    evolving_policy,
+    load_demonstrations,
+    load_evolving,
+    load_zoo_policy,
+)
 from hoil.errors import HoilError
 from hoil.experiments.fidelity import evaluate_fidelity
 from hoil.experiments.run.checkpoint import (
@@ -148,7 +153,8 @@ class Run:
         demos = load_demonstrations(self.split, c.data.demos, c.seed, c.data.expert)
         # the expert whose actions the evaluation compares with (privileged: harness only)
         self.expert = load_zoo_policy(self.split, c.data.expert)[0]
-        evolving = load_evolving(self.split, c.data.evolving, c.seed, c.data.pi1)
+        pi1 = evolving_policy(c.data.pi1, c.data.expert)  # a mixture mixes the run's expert
+        evolving = load_evolving(self.split, c.data.evolving, c.seed, pi1)
         torch.manual_seed(c.seed)
         self.method = make_method(c.method, c.method_options)
         # The run owns the oracle (its checkpoint is the run's); the method sees

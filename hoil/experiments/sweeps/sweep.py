@@ -113,7 +113,7 @@ def _record(folder: Path, grid: SweepGrid, cells: list[Cell], backend: str) -> N
 
 def prepare_datasets(cells: list[Cell], log: Callable[[str], None]) -> None:
     """Make (or verify) each distinct dataset of the cells, one after another."""
-    from hoil.data.datasets import load_demonstrations, load_evolving
+    from hoil.data.datasets import evolving_policy, load_demonstrations, load_evolving
 
     wanted: dict[tuple, Callable[[], Any]] = {}
     for cell in cells:
@@ -121,8 +121,9 @@ def prepare_datasets(cells: list[Cell], log: Callable[[str], None]) -> None:
         wanted[("demos", c.env, d.demos, c.seed, d.expert)] = lambda c=c, d=d: load_demonstrations(
             c.env, d.demos, c.seed, d.expert
         )
-        wanted[("evolving", c.env, d.evolving, c.seed, d.pi1)] = lambda c=c, d=d: load_evolving(
-            c.env, d.evolving, c.seed, d.pi1
+        pi1 = evolving_policy(d.pi1, d.expert)
+        wanted[("evolving", c.env, d.evolving, c.seed, pi1)] = lambda c=c, d=d, p=pi1: (
+            load_evolving(c.env, d.evolving, c.seed, p)
         )
     for load in wanted.values():
         load()
