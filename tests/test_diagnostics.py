@@ -51,6 +51,9 @@ def test_diagnostics_are_logged_and_charge_nothing(
     with_hon = rows[True][-1]
     assert {"hon/accuracy_H", "hon/percentage_O"} <= set(with_hon)
     assert sum(with_hon[f"hon/percentage_{k}"] for k in "HON") == pytest.approx(1.0)
+    for policy in ("zero_action", "random_action"):  # D_w1's calibration off its data
+        assert 0.0 <= with_hon[f"diag/d1_expert_rate_{policy}"] <= 1.0
+    assert "diag/d1_expert_rate_zero_action" not in rows[False][-1]
     # The privileged diagnostics changed nothing the learner sees or spends.
     for key in ("eval/return_mean", "oracle/queries_used", "oracle/steps", "disc/loss"):
         assert rows[True][-1][key] == rows[False][-1][key]

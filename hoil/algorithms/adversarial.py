@@ -414,6 +414,12 @@ class Adversarial(Method):
             raise HoilError(f"{self.name} has no D_w1: it offers no H/O/N labels")
         return self.labeller(views, actions)[0]
 
+    def expert_view_probabilities(self, views: np.ndarray, actions: torch.Tensor) -> torch.Tensor:
+        """``D_w1`` of raw expert views (diagnostics only: its calibration off support)."""
+        if self.labeller is None:
+            raise HoilError(f"{self.name} has no D_w1")
+        return self.labeller(views, actions)[1]
+
     def learner_view_labels(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Three-way labels from D_w2 and g2 of normalised learner observations."""
         d2 = self.d2.prob(obs, actions)

@@ -78,3 +78,33 @@ def iwre_hon(method: Any, normalize: Any, views: tuple[np.ndarray, ...]) -> dict
     obs = torch.as_tensor(normalize(learner), dtype=torch.float32)
     l2 = method.learner_view_labels(obs, acts).numpy()
     return hon_metrics(l1, l2)
+
+
+def off_support_expert_rates(
+    method: Any, split: Any, seed: int, max_steps: int | None = None
+) -> dict[str, float]:
+    """D_w1's calibration away from its data: the share of samples it calls expert
+    (D_w1 > 0.5) in rollouts of policies that imitate nobody: the zero (no-op)
+    action and uniformly random actions, two episodes each from ``seed``. A
+    calibrated D_w1 calls few of them expert; every such sample that the
+    oracle reveals would otherwise become a positive of D_w2."""
+    from gymnasium import spaces
+
+    def zero(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        space = method.context.action_space
+        if isinstance(space, spaces.Discrete):
+            return np.zeros(len(obs), dtype=np.int64)
+        return np.zeros((len(obs), *space.shape), dtype=np.float32)
+
+    def uniform(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        space = method.context.action_space
+        if isinstance(space, spaces.Discrete):
+            return rng.integers(space.n, size=len(obs))
+        return rng.uniform(space.low, space.high, size=(len(obs), *space.shape)).astype(np.float32)
+
+    out = {}
+    for name, act in (("zero_action", zero), ("random_action", uniform)):
+        expert, _, actions = rollout_both_views(split, act, 2, seed, max_steps)
+        d1 = method.expert_view_probabilities(expert, torch.as_tensor(actions))
+        out[f"diag/d1_expert_rate_{name}"] = float((d1 > 0.5).float().mean())
+    return out

@@ -236,12 +236,16 @@ class Run:
             low, high = references["random"], references["expert"]
             row["eval/normalised"] = (row["eval/return_mean"] - low) / (high - low)
         if self.config.evaluation.diagnostics:
-            from hoil.experiments.diagnostics import iwre_hon, rollout_both_views
-
-            views = rollout_both_views(
-                self.split, act, 2, EVAL_SEED, self.config.evaluation.max_steps
+            from hoil.experiments.diagnostics import (
+                iwre_hon,
+                off_support_expert_rates,
+                rollout_both_views,
             )
+
+            max_steps = self.config.evaluation.max_steps
+            views = rollout_both_views(self.split, act, 2, EVAL_SEED, max_steps)
             row.update(iwre_hon(self.method, venv.normalize_obs, views))
+            row.update(off_support_expert_rates(self.method, self.split, EVAL_SEED, max_steps))
         return row
 
     def _write_metrics(self, rows: list[dict[str, Any]]) -> None:
