@@ -412,3 +412,25 @@ def test_a_refused_train_command_leaves_the_thread_count_alone(capsys: pytest.Ca
     code, err = _run(["train", "--threads", str(before + 1), "--option", "update_every=0"], capsys)
     _assert_refused(code, err, "update_every")
     assert torch.get_num_threads() == before
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"reward": "survival"}, "reward must be one of absorbing-logit, paper"),
+        ({"reward_clip": 0}, "reward_clip must be a finite number > 0"),
+        ({"d2_warm_start_steps": -1}, "d2_warm_start_steps must be an integer >= 0"),
+        ({"discriminator": {"steps_per_update": 0}}, "steps_per_update must be an integer >= 1"),
+        ({"discriminator": {"gradient_penalty": -1}}, "gradient_penalty must be a finite number"),
+        ({"discriminator": {"learning_rate_decay": 1.5}}, "learning_rate_decay must be a number"),
+        ({"weighting": {"held_out": 0}}, "held_out must be a number in"),
+        ({"weighting": {"patience": 0}}, "patience must be an integer >= 1"),
+    ],
+)
+def test_the_calibration_and_reward_options_are_checked(options: dict, match: str) -> None:
+    from hoil.algorithms.registry import validate_method_options
+    from hoil.errors import HoilError
+
+    with pytest.raises(HoilError, match=match) as err:
+        validate_method_options("iwre", options)
+    assert "\n" not in str(err.value)

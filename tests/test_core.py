@@ -122,6 +122,43 @@ def test_discriminator_learns_a_separable_problem_and_weights_count() -> None:
     torch.testing.assert_close(results[0], results[1])
 
 
+def _separable(config: DiscriminatorConfig) -> tuple[DiscriminatorTrainer, Samples, Samples]:
+    g = torch.Generator().manual_seed(0)
+    torch.manual_seed(0)
+    trainer = DiscriminatorTrainer(ObsActDiscriminator(2, spaces.Box(-1, 1, (1,)), (32, 32)),
+                                   config, g)  # fmt: skip
+    pos = Samples(torch.randn(512, 2, generator=g) + 2, torch.zeros(512, 1), torch.ones(512))
+    neg = Samples(torch.randn(512, 2, generator=g) - 2, torch.zeros(512, 1), torch.ones(512))
+    return trainer, pos, neg
+
+
+def test_a_gradient_penalty_keeps_the_discriminator_smooth_and_still_right() -> None:
+    """Between the two sides the penalised logit's gradient stays below norm 1 (it
+    is pushed towards 1 from wherever it would be); without it the boundary is
+    steeper. Both still separate the sides."""
+    steepest = {}
+    for penalty in (0.0, 10.0):
+        trainer, pos, neg = _separable(DiscriminatorConfig(epochs=30, batch_size=64,
+                                                           gradient_penalty=penalty))  # fmt: skip
+        stats = trainer.fit(pos, neg)
+        assert stats["accuracy_expert_side"] > 0.95 and stats["accuracy_learner_side"] > 0.95
+        mix = torch.rand((512, 1), generator=torch.Generator().manual_seed(5))
+        between = (mix * pos.obs + (1 - mix) * neg.obs).requires_grad_(True)
+        logits = trainer.net(between, torch.zeros(512, 1))
+        steepest[penalty] = float(torch.autograd.grad(logits.sum(), between)[0].norm(dim=1).max())
+    assert steepest[10.0] < 1.0 < steepest[0.0]
+
+
+def test_steps_per_update_and_the_learning_rate_decay() -> None:
+    trainer, pos, neg = _separable(DiscriminatorConfig(steps_per_update=3,
+                                                       learning_rate_decay=0.5))  # fmt: skip
+    trainer.fit(pos, neg)
+    trainer.fit(pos, neg)
+    state = trainer.optimizer.state_dict()["state"]
+    assert {int(v["step"]) for v in state.values()} == {6}  # 3 minibatches per update
+    assert trainer.optimizer.param_groups[0]["lr"] == pytest.approx(3e-4 * 0.25)
+
+
 def _hopper_run(
     method: Method, seed: int, tmp_path, budget: Budget | None = None
 ) -> tuple[object, dict]:

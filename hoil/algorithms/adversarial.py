@@ -135,7 +135,7 @@ class AdversarialConfig:
             self,
             counts=("update_every", "rejection_pretrain_steps", "rejection_image_pretrain_steps",
                     "buffer_size", "rejection_epochs", "bc_steps", "bc_batch_size"),
-            non_negative=("coverage_penalty", "d2_warm_start_steps"),
+            non_negative=("coverage_penalty",),
             positive=("learning_rate", "reward_clip"),
             fractions=("coverage",),
         )  # fmt: skip
@@ -146,6 +146,9 @@ class AdversarialConfig:
             raise OptionError(
                 f"reward must be one of {', '.join(REWARD_FORMS)}, got {self.reward!r}"
             )
+        steps = self.d2_warm_start_steps
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+            raise OptionError(f"d2_warm_start_steps must be an integer >= 0, got {steps!r}")
         if self.positives not in POSITIVES:
             raise OptionError(
                 f"positives must be one of {', '.join(POSITIVES)}, got {self.positives!r}"

@@ -18,6 +18,7 @@ from torch import nn
 from hoil.algorithms.nets import ObsActDiscriminator, batched_logits
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.training import descend
+from hoil.errors import OptionError
 
 
 class Samples(NamedTuple):
@@ -45,6 +46,13 @@ class DiscriminatorConfig:
     epochs: int = 5
     """Passes over the negatives per update (one pass over a rollout is too few:
     GAIL on the point-target test task stalls with 1 and learns with 10)."""
+    steps_per_update: int | None = None
+    """Minibatches per update instead of ``epochs`` passes (OpenAI baselines' GAIL,
+    the paper's reference, takes one step per 3 policy iterations); ``None``:
+    ``epochs`` passes over the negatives."""
+    learning_rate_decay: float = 1.0
+    """The learning rate is multiplied by this after every update (1: constant; the
+    paper decays it, by a schedule it does not give)."""
     gradient_penalty: float = 0.0
     """Weight of a gradient penalty on the logit, ``E[(||grad l(x)|| - 1)^2]`` at
     points between a positive and a negative (WGAN-GP, as DAC uses; 0: none). A
@@ -55,9 +63,15 @@ class DiscriminatorConfig:
             self,
             counts=("batch_size", "epochs"),
             positive=("learning_rate",),
+            fractions=("learning_rate_decay",),
             non_negative=("gradient_penalty",),
             layers=("hidden",),
         )
+        steps = self.steps_per_update
+        if steps is not None and (
+            isinstance(steps, bool) or not isinstance(steps, int) or steps < 1
+        ):
+            raise OptionError(f"steps_per_update must be an integer >= 1 or none, got {steps!r}")
 
 
 class DiscriminatorTrainer:
@@ -111,10 +125,12 @@ class DiscriminatorTrainer:
         self, positives: Samples, negatives: Samples, steps: int | None = None
     ) -> dict[str, float]:
         """One update: ``epochs`` passes over the negatives, or exactly ``steps``
-        minibatches (pretraining, whose cost must not grow with the data);
+        minibatches (pretraining, whose cost must not grow with the data; the
+        config's ``steps_per_update`` where ``steps`` is not given);
         returns the mean loss and both sides' accuracies."""
         self.net.train()
         losses = []
+        steps = self.config.steps_per_update if steps is None else steps
         for neg in self._negative_batches(len(negatives), steps):
             pos = torch.randint(len(positives), (len(neg),), generator=self.generator)
             logits_pos = self.net(positives.obs[pos], positives.actions[pos])
@@ -128,13 +144,16 @@ class DiscriminatorTrainer:
                     logits_neg, torch.zeros_like(logits_neg), weight=negatives.weights[neg]
                 )
             ) / 2
+            losses.append(loss.detach())  # the cross-entropy alone, penalty or not
             if self.config.gradient_penalty > 0:
                 loss = loss + self.config.gradient_penalty * self._penalty(
                     positives.obs[pos], positives.actions[pos],
                     negatives.obs[neg], negatives.actions[neg],
                 )  # fmt: skip
             descend(self.optimizer, loss)
-            losses.append(loss.detach())
+        if self.config.learning_rate_decay < 1.0:
+            for group in self.optimizer.param_groups:
+                group["lr"] *= self.config.learning_rate_decay
         acc_pos = (self.prob(positives.obs, positives.actions) > 0.5).float().mean()
         acc_neg = (self.prob(negatives.obs, negatives.actions) <= 0.5).float().mean()
         return {

@@ -47,8 +47,8 @@ class WeightingConfig:
     lowest (a calibrated D_w1: after a fixed 2,000 steps it called 53-80% of the
     learner's own samples expert). ``False``: the fixed step count, every episode."""
     held_out: float = 0.2
-    """Share of each side's episodes held out (at least one, none if a side has only
-    one episode; 0: none, the fixed step count)."""
+    """Share of each side's episodes held out (at least one; none if a side has only
+    one episode, which then trains the fixed step count)."""
     check_every: int = 100
     """Minibatches between held-out checks."""
     patience: int = 3
