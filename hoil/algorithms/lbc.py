@@ -29,6 +29,7 @@ from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queries import Querier
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.algorithms.training import fit_minibatches
+from hoil.algorithms.weighting import ExpertViewScaler
 from hoil.errors import BudgetError
 
 
@@ -91,23 +92,20 @@ class LBC(Method):
             )
         demos = context.demonstrations
         shape = tuple(demos.observations.shape[1:])
-        self.image = is_image(shape)
-        if not self.image:
-            self.mean = torch.as_tensor(demos.observations.mean(0), dtype=torch.float32)
-            self.std = torch.as_tensor(demos.observations.std(0) + 1e-8, dtype=torch.float32)
+        # the one expert-view standardisation every method uses (D_w1's, TPIL's, GAMA's)
+        self.scaler = ExpertViewScaler(demos, context.evolving)
         self.teacher = ExpertViewPolicy(shape, context.action_space)
-        self._fit_teacher(torch.as_tensor(demos.observations), torch.as_tensor(demos.actions))
+        self._fit_teacher(self.scaler(demos.observations), torch.as_tensor(demos.actions))
         self._labelled = FifoBuffer(self.config.aggregate, ("obs", "labels"))
         self.querier = Querier(
             "every", context.oracle, context.generator, context.unnormalize_learner_obs
         )
 
-    def _prepare(self, views: torch.Tensor) -> torch.Tensor:
-        return views if self.image else (views.float() - self.mean) / self.std
-
     def _fit_teacher(self, views: torch.Tensor, actions: torch.Tensor) -> None:
+        """Clone the demonstrations' actions from their prepared expert views."""
+
         def loss_of(idx: torch.Tensor) -> torch.Tensor:
-            out = self.teacher(self._prepare(views[idx]))
+            out = self.teacher(views[idx])
             if self.teacher.discrete:
                 return nn.functional.cross_entropy(out, actions[idx].long())
             return nn.functional.mse_loss(out, actions[idx].float())
@@ -123,7 +121,7 @@ class LBC(Method):
         queried = self.querier.ask(batch)
         if queried is None or len(queried.picks) < len(batch.obs):
             raise BudgetError("lbc reads the expert view of every sample: the budget ran out")
-        labels = self.teacher.act(self._prepare(torch.as_tensor(queried.views))).numpy()
+        labels = self.teacher.act(self.scaler(queried.views)).numpy()
         raw = queried.raw_obs.reshape(len(labels), -1)
         labels = labels.reshape(len(labels), *self.context.action_space.shape)
         # float64 rows, as the aggregate has always held (the student clones float64 labels)
