@@ -417,8 +417,9 @@ def test_a_refused_train_command_leaves_the_thread_count_alone(capsys: pytest.Ca
 @pytest.mark.parametrize(
     ("options", "match"),
     [
-        ({"reward": "survival"}, "reward must be one of absorbing-logit, paper"),
-        ({"reward_clip": 0}, "reward_clip must be a finite number > 0"),
+        ({"reward": {"form": "survival"}}, "form must be one of absorbing-logit, paper"),
+        ({"reward": {"clip": 0}}, "clip must be a finite number > 0"),
+        ({"reward": "paper"}, "reward is a group of options"),
         ({"d2_warm_start_steps": -1}, "d2_warm_start_steps must be an integer >= 0"),
         ({"discriminator": {"steps_per_update": 0}}, "steps_per_update must be an integer >= 1"),
         ({"discriminator": {"gradient_penalty": -1}}, "gradient_penalty must be a finite number"),

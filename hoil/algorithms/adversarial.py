@@ -2,7 +2,7 @@
 
 One learner-view discriminator D_w2 on ``(o_L, a)`` tells positives from the
 learner's own samples; the learner's reward is D_w2's logit with DAC's absorbing
-states (or the paper's ``-log(1 - D_w2)`` in [0, 1]: ``reward=paper``; see
+states (or the paper's ``-log(1 - D_w2)`` in [0, 1]: ``reward.form=paper``; see
 :mod:`hoil.algorithms.rewards`). What the five methods of the paper's comparison differ in are the
 switches of :class:`AdversarialConfig`:
 
@@ -59,7 +59,7 @@ from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queries import STRATEGIES, Querier
 from hoil.algorithms.rejection import H, Labeller, RejectionModel, three_way_labels
-from hoil.algorithms.rewards import REWARD_FORMS, AbsorbingState, learned_reward, terminal_weight
+from hoil.algorithms.rewards import AbsorbingState, RewardConfig, learned_reward, terminal_weight
 from hoil.algorithms.rollout import RolloutBatch, current_obs
 from hoil.algorithms.weighting import (
     ExpertViewDiscriminator,
@@ -114,12 +114,9 @@ class AdversarialConfig:
     bc_batch_size: int = 256
     learning_rate: float = 3e-4
     """The rejection models' and the warm start's step size."""
-    reward: str = "absorbing-logit"
-    """The learned reward's form (:mod:`hoil.algorithms.rewards`): ``absorbing-logit``
-    (DAC: D_w2's logit, absorbing states; survival earns nothing by itself) or
-    ``paper`` (``-log(1 - D_w2)`` in [0, 1], no absorbing state)."""
-    reward_clip: float = 10.0
-    """``absorbing-logit``: the logit's clip (the reward is logit / clip, in [-1, 1])."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """The learned reward (:mod:`hoil.algorithms.rewards`): ``reward.form=paper`` is the
+    paper's ``-log(1 - D)`` in [0, 1], the default DAC's logit with absorbing states."""
     d2_warm_start_steps: int = 500
     """Minibatches of D_w2's warm start before training (and before g2's, which reads
     D_w2): its positives (pi_1, alpha-weighted where weighted) against pi_1's samples
@@ -136,16 +133,12 @@ class AdversarialConfig:
             counts=("update_every", "rejection_pretrain_steps", "rejection_image_pretrain_steps",
                     "buffer_size", "rejection_epochs", "bc_steps", "bc_batch_size"),
             non_negative=("coverage_penalty",),
-            positive=("learning_rate", "reward_clip"),
+            positive=("learning_rate",),
             fractions=("coverage",),
         )  # fmt: skip
         usable = sorted(set(STRATEGIES) - {"domain-confident"})  # it needs a domain classifier
         if self.strategy not in usable:
             raise OptionError(f"strategy must be one of {', '.join(usable)}, got {self.strategy!r}")
-        if self.reward not in REWARD_FORMS:
-            raise OptionError(
-                f"reward must be one of {', '.join(REWARD_FORMS)}, got {self.reward!r}"
-            )
         steps = self.d2_warm_start_steps
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
             raise OptionError(f"d2_warm_start_steps must be an integer >= 0, got {steps!r}")
@@ -346,8 +339,8 @@ class Adversarial(Method):
         self.absorbing.observe(batch.terminated)
         logits = self.d2.logits(obs, batch.actions)
         terminated = None if batch.terminated is None else torch.as_tensor(batch.terminated)
-        rewards = learned_reward(logits, terminated, self.absorbing.logit, c.reward,
-                                 self.context.gamma, c.reward_clip)  # fmt: skip
+        rewards = learned_reward(logits, terminated, self.absorbing.logit, c.reward.form,
+                                 self.context.gamma, c.reward.clip)  # fmt: skip
         self._metrics["disc/d_learner_mean"] = float(torch.sigmoid(logits).mean())
         self._metrics["reward/mean"] = float(rewards.mean())
         self._metrics["reward/absorbing_logit"] = self.absorbing.logit

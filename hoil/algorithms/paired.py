@@ -19,7 +19,7 @@ Per rollout of the learner (:meth:`PairedViewMethod.on_rollout`):
 from __future__ import annotations
 
 from abc import abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -29,7 +29,7 @@ from hoil.algorithms.buffers import FifoBuffer
 from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queries import STRATEGIES, Querier
-from hoil.algorithms.rewards import REWARD_FORMS, AbsorbingState, learned_reward, terminal_weight
+from hoil.algorithms.rewards import AbsorbingState, RewardConfig, learned_reward, terminal_weight
 from hoil.algorithms.rollout import RolloutBatch, current_obs
 from hoil.algorithms.weighting import ExpertViewScaler
 from hoil.errors import OptionError
@@ -51,9 +51,9 @@ class PairedViewConfig:
     buffer_size: int = 5_000
     """Queried pairs kept."""
     strategy: str = "domain-confident"
-    reward: str = "absorbing-logit"
-    """The learned reward's form, as the adversarial loop's (:mod:`hoil.algorithms.rewards`)."""
-    reward_clip: float = 10.0
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """The learned reward (:mod:`hoil.algorithms.rewards`): ``reward.form=paper`` is the
+    paper's ``-log(1 - D)`` in [0, 1], the default DAC's logit with absorbing states."""
     consistent_normalization: bool = True
     """As the adversarial loop's: the rollout normalised with the current statistics."""
 
@@ -62,12 +62,8 @@ class PairedViewConfig:
             self,
             counts=("batch_size", "epochs", "pretrain_steps", "image_pretrain_steps",
                     "update_every", "buffer_size"),
-            positive=("learning_rate", "reward_clip"),
+            positive=("learning_rate",),
         )  # fmt: skip
-        if self.reward not in REWARD_FORMS:
-            raise OptionError(
-                f"reward must be one of {', '.join(REWARD_FORMS)}, got {self.reward!r}"
-            )
         usable = sorted(set(STRATEGIES) - {"rejection-guided"})  # it needs IWRE's g2
         if self.strategy not in usable:
             raise OptionError(f"strategy must be one of {', '.join(usable)}, got {self.strategy!r}")
@@ -195,8 +191,8 @@ class PairedViewMethod(Method):
         self._metrics["domain/learner_recognised"] = float((domain > 0.5).float().mean())
         self.absorbing.observe(batch.terminated)
         terminated = None if batch.terminated is None else torch.as_tensor(batch.terminated)
-        rewards = learned_reward(expert_logit, terminated, self.absorbing.logit, c.reward,
-                                 self.context.gamma, c.reward_clip)  # fmt: skip
+        rewards = learned_reward(expert_logit, terminated, self.absorbing.logit, c.reward.form,
+                                 self.context.gamma, c.reward.clip)  # fmt: skip
         self._metrics["reward/mean"] = float(rewards.mean())
         self._metrics["reward/absorbing_logit"] = self.absorbing.logit
         return rewards

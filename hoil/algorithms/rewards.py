@@ -27,12 +27,34 @@ network changes, and every method (the adversarial loop, TPIL, GAMA) shares it.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
+
+from hoil.algorithms.options import check_option_ranges
+from hoil.errors import OptionError
 
 REWARD_FORMS = ("absorbing-logit", "paper")
 PAPER_REWARD_CAP = float(-np.log(1e-2))
 """``-log(1 - D)`` is capped at this (D = 0.99) and divided by it: [0, 1]."""
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """The learned reward's settings, one group for every method that learns a reward
+    (``--option reward.form=paper``)."""
+
+    form: str = "absorbing-logit"
+    """``absorbing-logit`` (DAC: the logit, absorbing states; survival earns nothing by
+    itself) or ``paper`` (``-log(1 - D)`` in [0, 1], no absorbing state)."""
+    clip: float = 10.0
+    """``absorbing-logit``: the logit's clip (the reward is logit / clip, in [-1, 1])."""
+
+    def __post_init__(self) -> None:
+        check_option_ranges(self, positive=("clip",))
+        if self.form not in REWARD_FORMS:
+            raise OptionError(f"form must be one of {', '.join(REWARD_FORMS)}, got {self.form!r}")
 
 
 def learned_reward(
