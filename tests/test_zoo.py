@@ -13,7 +13,7 @@ from hoil.cli import main
 from hoil.errors import HoilError
 from hoil.splits import list_splits
 from hoil.testing import random_zoo_policy
-from hoil.zoo.export import choose_roles, export, remeasure
+from hoil.zoo.export import choose_roles, export, export_paper_pi1, remeasure
 from hoil.zoo.policy import ZooPolicy
 from hoil.zoo.recipes import RECIPES, recipe_for
 from hoil.zoo.shipped import ROLES, read_card, shipped_splits, zoo_dir
@@ -111,6 +111,18 @@ def test_export_ships_files_whose_returns_re_measure(tmp_path: Path) -> None:
         np.testing.assert_allclose(again, card["policies"][role]["returns"], rtol=1e-6)
     assert card["reproduce"].startswith("hoil zoo train Swimmer --seed 0")
     assert json.loads((tmp_path / "zoo" / "Swimmer-v5" / "card.json").read_text()) == card
+    assert card["references"]["stand_still"]["episodes"] == 2
+    # the paper protocol's pi_1, measured against the card's paper-strength expert
+    card = export_paper_pi1("Swimmer", [run_dir], into=tmp_path / "zoo", episodes=2,
+                            log=lambda _: None)  # fmt: skip
+    entry = card["policies"]["paper-pi1"]
+    assert (tmp_path / "zoo" / "Swimmer-v5" / "paper-pi1.npz").is_file()
+    np.testing.assert_allclose(
+        remeasure("Swimmer", "paper-pi1", 2, zoo=tmp_path / "zoo"), entry["returns"], rtol=1e-6
+    )
+    policies = card["policies"]
+    low, paper = policies["random"]["return_mean"], policies["paper"]["return_mean"]
+    assert entry["normalised_to_paper"] == round((entry["return_mean"] - low) / (paper - low), 4)
 
 
 def test_cli_zoo_errors_are_one_line(capsys: pytest.CaptureFixture) -> None:

@@ -3,6 +3,7 @@ exported as checkpoints with cards, and listed.
 
     hoil zoo train ENV [--seed 0] [--steps N] [--out DIR]   train an expert (resumable)
     hoil zoo export ENV --run DIR [--run DIR ...]           pick expert/pi_1/paper, write cards
+    hoil zoo export-paper-pi1 ENV --run DIR                 add the paper protocol's pi_1
     hoil zoo references ENV [ENV ...]                       measure the stand-still references
     hoil zoo list                                           the shipped policies' cards
 """
@@ -40,6 +41,16 @@ def register(commands: argparse._SubParsersAction) -> None:
     zoo_export.add_argument("--into", type=Path, help="zoo folder (default: the package's)")
     zoo_export.add_argument("--episodes", type=_positive_int, default=50)
     zoo_export.set_defaults(func=_cmd_zoo_export)
+    zoo_paper = zoo_commands.add_parser(
+        "export-paper-pi1",
+        help="add to a card a pi_1 at 20-50% of its paper-strength expert (the paper protocol)",
+    )
+    zoo_paper.add_argument("env", help="split name")
+    zoo_paper.add_argument("--run", type=Path, action="append", required=True,
+                           help="training run folder (repeatable)")  # fmt: skip
+    zoo_paper.add_argument("--into", type=Path, help="zoo folder (default: the package's)")
+    zoo_paper.add_argument("--episodes", type=_positive_int, default=50)
+    zoo_paper.set_defaults(func=_cmd_zoo_export_paper_pi1)
     zoo_refs = zoo_commands.add_parser(
         "references", help="measure the stand-still reference of cards and write it into them"
     )
@@ -73,6 +84,12 @@ def _cmd_zoo_export(args: argparse.Namespace) -> None:
     split = load_split(args.env)
     runs = args.run or [cache_dir() / "zoo" / "runs" / f"{split.name}-seed0"]
     export(split.name, runs, into=args.into, episodes=args.episodes)
+
+
+def _cmd_zoo_export_paper_pi1(args: argparse.Namespace) -> None:
+    from hoil.zoo.export import export_paper_pi1
+
+    export_paper_pi1(args.env, args.run, into=args.into, episodes=args.episodes)
 
 
 def _cmd_zoo_references(args: argparse.Namespace) -> None:

@@ -33,6 +33,7 @@ from hoil.splits import AtariSplit, Split, load_split
 from hoil.versions import versions
 from hoil.zoo.acting import Actor, random_actor
 from hoil.zoo.policy import ZooPolicy
+from hoil.zoo.shipped import ROLES
 
 Kind = Literal["demos", "evolving"]
 DEFAULT_POLICY: dict[str, str] = {"demos": "expert", "evolving": "pi1"}
@@ -110,15 +111,16 @@ def evolving_policy(pi1: str, expert: str) -> str:
 
 
 def load_zoo_policy(split: Split, policy: str) -> tuple[ZooPolicy, Path]:
-    """``(policy, its file)`` of ``expert``, ``paper``, ``pi1`` (shipped) or a ``.npz``."""
+    """``(policy, its file)`` of a shipped role (:data:`~hoil.zoo.shipped.ROLES`) or a
+    ``.npz``."""
     if policy.endswith(".npz"):
         path = Path(policy)
         loaded = ZooPolicy.load(path)
-    elif policy in ("expert", "paper", "pi1"):
+    elif policy in ROLES:
         loaded, path = _zoo_policy(split, policy)
     else:
         raise HoilError(
-            f"policy must be expert, paper, pi1, mixture:D or a .npz file, got {policy!r}"
+            f"policy must be {', '.join(ROLES)}, mixture:D or a .npz file, got {policy!r}"
         )
     if loaded.header.env_id != split.env_id:
         raise HoilError(f"{path}: a policy for {loaded.header.env_id}, not {split.env_id}")

@@ -244,3 +244,89 @@ def remeasure(split_name: str, role: str, episodes: int, zoo: Path | None = None
         actor, acts_on = policy.act, policy.acts_on
     max_steps = ATARI_EVAL_MAX_STEPS if isinstance(split, AtariSplit) else None
     return evaluate(actor, split, acts_on, episodes, EXPORT_SEED, max_steps)
+
+
+PAPER_PI1 = "paper-pi1"
+"""The role of a pi_1 at 20-50% of the paper-strength expert (the paper protocol)."""
+
+
+def export_paper_pi1(
+    split_name: str,
+    run_dirs: list[Path],
+    into: Path | None = None,
+    episodes: int = 50,
+    log: Any = print,
+) -> dict[str, Any]:
+    """Add to a shipped card a pi_1 for the paper's protocol: of the runs'
+    checkpoints, the one nearest 0.35 of the card's *paper-strength* expert (the
+    range 0.2-0.5, normalised between the card's random and paper returns),
+    measured over the card's episodes until one lands inside; copied to
+    ``paper-pi1.npz`` with its entry in the card. Returns the card."""
+    split = load_split(split_name)
+    root = (into or zoo_dir()) / split.name
+    path = root / "card.json"
+    try:
+        card = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise HoilError(f"{path}: no readable zoo card ({err})") from None
+    if "paper" not in card["policies"]:
+        raise HoilError(f"{split.name}: the card has no paper-strength expert to measure against")
+    r_random = card["policies"]["random"]["return_mean"]
+    r_paper = card["policies"]["paper"]["return_mean"]
+    r_expert = card["policies"]["expert"]["return_mean"]
+    candidates = []
+    for run_dir in run_dirs:
+        config = _run_config(Path(run_dir))
+        if config["split"] != split.name:
+            raise HoilError(f"{run_dir}: a run of {config['split']}, not {split.name}")
+        candidates += [{"run": Path(run_dir), "config": config, **row}
+                       for row in evaluations_of(run_dir) if row["step"] > 0]  # fmt: skip
+    if not candidates:
+        raise HoilError(f"{split.name}: no evaluated checkpoint in the runs")
+
+    def closeness(c: dict[str, Any]) -> tuple[int, float]:
+        score = _normalised(c["mean"], r_random, r_paper)
+        return (0 if PI1_RANGE[0] <= score <= PI1_RANGE[1] else 1, abs(score - PI1_TARGET))
+
+    tried = []
+    for c in sorted(candidates, key=closeness)[:PI1_TRIES]:
+        log(f"{split.name}: measuring paper-pi1 candidate (step {c['step']})")
+        policy = ZooPolicy.load(c["run"] / "candidates" / f"step_{c['step']}.npz")
+        measured = _measure(policy.act, split, policy.acts_on, episodes)
+        tried.append((c, measured))
+        if PI1_RANGE[0] <= _normalised(measured["return_mean"], r_random, r_paper) <= PI1_RANGE[1]:
+            break
+    chosen, measured = min(
+        tried,
+        key=lambda t: abs(_normalised(t[1]["return_mean"], r_random, r_paper) - PI1_TARGET)
+        + (0 if PI1_RANGE[0] <= _normalised(t[1]["return_mean"], r_random, r_paper)
+           <= PI1_RANGE[1] else 10),
+    )  # fmt: skip
+    shutil.copyfile(
+        chosen["run"] / "candidates" / f"step_{chosen['step']}.npz", root / f"{PAPER_PI1}.npz"
+    )
+    config = chosen["config"]
+    card["policies"][PAPER_PI1] = {
+        "file": f"{PAPER_PI1}.npz",
+        "step": int(chosen["step"]),
+        "train_wall_s": chosen["wall_s"],
+        "checkpoint_eval_mean": chosen["mean"],
+        **measured,
+        "normalised": round(_normalised(measured["return_mean"], r_random, r_expert), 4),
+        "normalised_to_paper": round(_normalised(measured["return_mean"], r_random, r_paper), 4),
+        "candidates_measured": [
+            {"step": int(c["step"]), "return_mean": m["return_mean"]} for c, m in tried
+        ],
+        "reproduce": (
+            f"hoil zoo train {split.family} --seed {config['seed']} --steps "
+            f"{config['total_steps']} && hoil zoo export-paper-pi1 {split.family} --run "
+            f"<cache>/zoo/runs/{split.name}-seed{config['seed']}"
+        ),
+    }
+    atomic_write_text(path, json.dumps(card, indent=2) + "\n")
+    entry = card["policies"][PAPER_PI1]
+    log(
+        f"{split.name}: paper-pi1 {entry['return_mean']:.1f} "
+        f"({entry['normalised_to_paper']:.2f} of the paper expert {r_paper:.1f}) -> {root}"
+    )
+    return card

@@ -14,7 +14,9 @@ from typing import Any
 
 from hoil.errors import HoilError
 
-ROLES = ("expert", "pi1", "paper")
+ROLES = ("expert", "pi1", "paper", "paper-pi1")
+"""The shipped policies' roles: ``paper-pi1`` is pi_1 of the paper protocol (20-50%
+of the paper-strength expert; MuJoCo)."""
 ZOO_ENV = "HOIL_ZOO"
 
 
@@ -26,7 +28,8 @@ def zoo_dir() -> Path:
 
 
 def policy_path(split_name: str, role: str) -> Path:
-    """The file of ``role`` (expert, pi1, paper) for a split; one-line error if absent."""
+    """The file of ``role`` (expert, pi1, paper, paper-pi1) for a split; one-line error
+    if absent."""
     if role not in ROLES:
         raise HoilError(f"zoo role must be one of {', '.join(ROLES)}, got {role!r}")
     path = zoo_dir() / split_name / f"{role}.npz"
