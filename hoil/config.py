@@ -141,9 +141,7 @@ def _convert(kind: Any, value: Any, where: str, base: Any = None) -> Any:
     if origin is dict:  # a free table (a run's method options: their method checks them)
         if not isinstance(value, dict):
             raise OptionError(f"{where}: expected a table of KEY = VALUE, got {value!r}")
-        merged = dict(base or {})
-        merged.update(value)
-        return merged
+        return merged(dict(base or {}), value)  # nested tables merged key by key
     if isinstance(value, dict):
         leaf = where.partition(".")[2]
         raise OptionError(f"{where} takes a value, not sub-options ({leaf}.{', '.join(value)})")

@@ -435,3 +435,21 @@ def test_the_calibration_and_reward_options_are_checked(options: dict, match: st
     with pytest.raises(HoilError, match=match) as err:
         validate_method_options("iwre", options)
     assert "\n" not in str(err.value)
+
+
+def test_the_paper_protocol_without_its_pi1_names_the_command_that_makes_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hoil.data.datasets import load_zoo_policy
+    from hoil.errors import HoilError
+    from hoil.splits import load_split
+    from hoil.zoo.shipped import zoo_dir
+
+    zoo = tmp_path / "zoo" / "Hopper-v5"
+    zoo.mkdir(parents=True)
+    for name in ("card.json", "expert.npz", "pi1.npz", "paper.npz"):
+        (zoo / name).write_bytes((zoo_dir() / "Hopper-v5" / name).read_bytes())
+    monkeypatch.setenv("HOIL_ZOO", str(tmp_path / "zoo"))
+    with pytest.raises(HoilError, match="no paper-pi1 policy for Hopper-v5") as err:
+        load_zoo_policy(load_split("Hopper"), "paper-pi1")
+    assert "hoil zoo export-paper-pi1 Hopper" in str(err.value) and "\n" not in str(err.value)

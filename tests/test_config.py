@@ -119,3 +119,28 @@ def test_presets_are_bases_not_defaults():
     iw = build_config(AdversarialConfig, {"update_every": 1}, "iw", base=PRESETS["iw"])
     assert iw.update_every == 1 and iw.importance_weights and not iw.rejection
     assert iw.strategy == "none"  # the preset's, not the dataclass's rejection-guided
+
+
+def test_the_paper_protocol_sets_the_papers_experts_pi1_and_reward() -> None:
+    from hoil.experiments.run.protocols import protocol_settings
+    from hoil.experiments.sweeps.presets import preset_grid
+
+    assert protocol_settings("default", "iwre") == {}
+    paper = protocol_settings("paper", "iwre")
+    assert paper == {"data": {"expert": "paper", "pi1": "paper-pi1"},
+                     "method_options": {"reward": {"form": "paper"}}}  # fmt: skip
+    assert "method_options" not in protocol_settings("paper", "bc")  # BC learns no reward
+    assert "data" not in protocol_settings("paper", "gail", "Qbert")  # no paper DQN experts
+    with pytest.raises(HoilError, match="unknown protocol 'papers'"):
+        protocol_settings("papers", "iwre")
+    cells = {c.name: c.config for c in preset_grid("method-comparison", "paper").cells()}
+    hopper = cells["Hopper-v5/iwre/b0.25/demos20/seed0"]
+    assert (hopper.data.expert, hopper.data.pi1) == ("paper", "paper-pi1")
+    assert hopper.method_options == {"reward": {"form": "paper"}}
+    qbert = cells["Qbert-v5/gail/b0.25/demos20/seed0"]
+    assert qbert.data.expert == "expert" and qbert.method_options == {"reward": {"form": "paper"}}
+    # method options of the grid merge into the protocol's, key by key
+    grid = SweepGrid.from_dict({"protocol": "paper", "steps": 1024,
+                                "method_options": {"iwre": {"reward": {"clip": 5}}}})  # fmt: skip
+    (cell,) = grid.cells()
+    assert cell.config.method_options == {"reward": {"form": "paper", "clip": 5}}

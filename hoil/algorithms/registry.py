@@ -72,6 +72,15 @@ def validate_method_options(name: str, options: dict[str, Any]) -> None:
         build_config(config_class, options, name, getattr(factory, "default_config", None))
 
 
+def method_option_names(name: str) -> frozenset[str]:
+    """The top-level option names of method ``name`` (its config's fields; none for
+    a method without options)."""
+    config_class = getattr(_factory(name), "config_class", None)
+    if config_class is None:
+        return frozenset()
+    return frozenset(f.name for f in dataclasses.fields(config_class))
+
+
 def _factory(name: str) -> Callable[[], Method]:
     try:
         return METHODS[name]

@@ -22,7 +22,7 @@ from hoil.config import merged, parse_assignments
 from hoil.errors import HoilError
 
 _GRID_LISTS = ("envs", "methods", "budget_ratios", "demos", "seeds")
-_GRID_VALUES = ("steps", "atari_steps")
+_GRID_VALUES = ("steps", "atari_steps", "protocol")
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -47,6 +47,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         sweep.add_argument(f"--{flag}", nargs="+", metavar="V", help=f"{what} (or comma-separated)")
     sweep.add_argument("--steps", type=_positive_int, help="env steps per run")
     sweep.add_argument("--atari-steps", type=_positive_int, help="env steps of Atari runs")
+    sweep.add_argument("--protocol", help="default or paper (the paper's experts, pi_1, reward)")
     add_setting_flags(sweep, RUN_SETTING_FLAGS)
     sweep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="any run setting for every cell, as for hoil train "

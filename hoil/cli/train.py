@@ -33,6 +33,7 @@ TRAIN_SETTING_FLAGS = (
 def register(commands: argparse._SubParsersAction) -> None:
     """Add ``hoil train`` to ``commands``."""
     from hoil.algorithms.registry import METHODS
+    from hoil.experiments.run.protocols import PROTOCOLS
 
     train = commands.add_parser("train", help="one run of a method: a run folder, resumable")
     train.add_argument("--env", default="Hopper", help="split name (default: Hopper)")
@@ -52,6 +53,9 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="any run setting, over the flags: ppo.learning_rate=1e-4, evaluation.max_steps=500, "
         "method_options.update_every=1 (repeatable; the keys of a run's config.json)",
     )
+    train.add_argument("--protocol", default="default", choices=sorted(PROTOCOLS),
+                       help="a bundle of settings under the flags: paper = the paper's "
+                       "experts, pi_1 and reward (default: default)")  # fmt: skip
     train.add_argument("--budget-ratio", default="0.25", help="queries per env step ('inf')")
     train.add_argument("--max-queries", default=None, help="absolute cap on the queries")
     add_setting_flags(train, TRAIN_SETTING_FLAGS)
@@ -72,6 +76,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
     import torch
 
     from hoil.experiments.run import Run, RunConfig
+    from hoil.experiments.run.protocols import protocol_settings
     from hoil.oracle import Budget
     from hoil.paths import cache_dir
 
@@ -85,8 +90,11 @@ def _cmd_train(args: argparse.Namespace) -> None:
         "device": _device(args.device),
         **settings_from_flags(args, TRAIN_SETTING_FLAGS),
     }
-    # --set goes over the flags, key by key; every value is checked against RunConfig
-    config = RunConfig().overridden(chosen, "flags")
+    # the protocol, then the flags, then --set, key by key; each checked against RunConfig
+    config = RunConfig().overridden(
+        protocol_settings(args.protocol, args.method, args.env), "--protocol"
+    )
+    config = config.overridden(chosen, "flags")
     config = config.overridden(parse_assignments(args.set, "--set"))
     torch.set_num_threads(args.threads)  # after every check: a refused command changes nothing
     ratio = "inf" if math.isinf(config.budget_ratio) else f"{config.budget_ratio:g}"

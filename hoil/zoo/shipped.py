@@ -35,10 +35,13 @@ def policy_path(split_name: str, role: str) -> Path:
     path = zoo_dir() / split_name / f"{role}.npz"
     if not path.is_file():
         family = split_name.split("-v")[0]
-        raise HoilError(
-            f"no {role} policy for {split_name} in {zoo_dir()}; "
-            f"train one: hoil zoo train {family} && hoil zoo export {family}"
+        make = (
+            f"hoil zoo train {family} --seed 1 --steps 200000 --out RUN && "
+            f"hoil zoo export-paper-pi1 {family} --run RUN"
+            if role == "paper-pi1"
+            else f"hoil zoo train {family} && hoil zoo export {family}"
         )
+        raise HoilError(f"no {role} policy for {split_name} in {zoo_dir()}; make one: {make}")
     return path
 
 

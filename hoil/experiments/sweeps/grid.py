@@ -13,6 +13,7 @@ file with the field names below as keys, and from flags, applied in that order.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import tomllib
@@ -47,6 +48,9 @@ class SweepGrid:
     """Env steps of each run (MuJoCo and any index split): its ``schedule.steps``."""
     atari_steps: int | None = None
     """Env steps of the runs on Atari splits (``None``: ``steps``)."""
+    protocol: str = "default"
+    """A bundle of settings under ``settings`` (:mod:`hoil.experiments.run.protocols`:
+    ``paper`` is the paper's experts, pi_1 and reward)."""
     method_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Per method, overrides of its config: ``{"iwre": {"update_every": 1}}``."""
     settings: dict[str, Any] = field(default_factory=dict)
@@ -113,6 +117,8 @@ class SweepGrid:
             out[axis] = list(out[axis])
         if not out["settings"]:  # the grids of sweeps from before settings existed
             del out["settings"]
+        if out["protocol"] == "default":  # ... and before protocols
+            del out["protocol"]
         return out
 
     # ----------------------------------------------------------- expanding
@@ -125,37 +131,43 @@ class SweepGrid:
     def cells(self) -> list[Cell]:
         """Every cell, env-major then method, budget, demos, seed; duplicates dropped."""
         from hoil.algorithms.registry import make_method
-        from hoil.experiments.run import RunConfig
         from hoil.splits import load_split
 
         _refuse_axis_settings(self.settings)
-        shared = RunConfig().overridden(self.settings, "settings")
         cells: dict[str, Cell] = {}
         for env in self.envs:
             split = load_split(env)
             for method in self.methods:
+                base = self._base_config(method, split.name)
                 # a method that reads every expert view (LBC) runs at budget inf only
                 unlimited = make_method(method).unlimited_budget_only
                 budgets = (math.inf,) if unlimited else self.budget_ratios
-                for budget in budgets:
-                    for demos in self.demos:
-                        for seed in self.seeds:
-                            name = cell_name(split.name, method, budget, demos, seed)
-                            if name in cells:
-                                continue
-                            axes = {
-                                "env": split.name,
-                                "method": method,
-                                "method_options": self.method_options.get(method, {}),
-                                "budget_ratio": budget,
-                                "seed": seed,
-                                "data": {"demos": demos},
-                                "schedule": {"steps": self.steps_for(split)},
-                            }
-                            cells[name] = Cell(name, shared.overridden(axes, name))
+                for budget, demos, seed in itertools.product(budgets, self.demos, self.seeds):
+                    name = cell_name(split.name, method, budget, demos, seed)
+                    if name in cells:
+                        continue
+                    axes = {
+                        "env": split.name,
+                        "method": method,
+                        "method_options": self.method_options.get(method, {}),
+                        "budget_ratio": budget,
+                        "seed": seed,
+                        "data": {"demos": demos},
+                        "schedule": {"steps": self.steps_for(split)},
+                    }
+                    cells[name] = Cell(name, base.overridden(axes, name))
         if not cells:
             raise HoilError("the sweep grid is empty (an axis has no values)")
         return list(cells.values())
+
+    def _base_config(self, method: str, env: str) -> Any:
+        """The run config every cell of ``method`` on ``env`` starts from: the
+        protocol's settings, then the grid's ``settings``."""
+        from hoil.experiments.run import RunConfig
+        from hoil.experiments.run.protocols import protocol_settings
+
+        protocol = protocol_settings(self.protocol, method, env)
+        return RunConfig().overridden(protocol, "protocol").overridden(self.settings, "settings")
 
 
 _AXIS_SETTINGS = {"env": "envs", "method": "methods", "method_options": "method_options",
@@ -192,6 +204,12 @@ def _parse_field(key: str, value: Any, where: str) -> Any:
         return _positive(value, where)
     if key == "atari_steps":
         return None if value is None else _positive(value, where)
+    if key == "protocol":
+        from hoil.experiments.run.protocols import PROTOCOLS
+
+        if value not in PROTOCOLS:
+            raise HoilError(f"{where}: expected one of {', '.join(PROTOCOLS)}, got {value!r}")
+        return value
     if key == "settings":  # its values are checked against RunConfig as the cells are made
         if not isinstance(value, dict):
             raise HoilError(f"{where}: expected a table of run settings, got {value!r}")

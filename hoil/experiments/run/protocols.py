@@ -1,0 +1,44 @@
+"""Protocols: named bundles of run settings, applied before the flags and ``--set``.
+
+- ``default``: the task-solving experts of the zoo, pi_1 at 20-50% of them, and
+  the survival-free reward (:mod:`hoil.algorithms.rewards`).
+- ``paper``: the paper's setting: the paper-strength experts (supplement Table 1)
+  as demonstrators, a pi_1 at 20-50% of *them* (the zoo's ``paper-pi1``, made by
+  ``hoil zoo export-paper-pi1``), scores normalised by the paper-strength expert,
+  and the paper's reward ``-log(1 - D)`` in [0, 1] for every method that learns one
+  (on Atari, the zoo's experts and pi_1: the paper's DQN experts are not shipped).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hoil.errors import HoilError
+
+PROTOCOLS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "paper": {
+        "data": {"expert": "paper", "pi1": "paper-pi1"},
+        "method_options": {"reward": {"form": "paper"}},
+    },
+}
+
+
+def protocol_settings(protocol: str, method: str, env: str = "Hopper") -> dict[str, Any]:
+    """The run settings of ``protocol`` for ``method`` on ``env`` (nested, as ``--set``
+    takes them); method options only where the method has them (BC and PPO-L learn no
+    reward); on Atari, whose paper experts (DQN) are not shipped, the zoo's own experts."""
+    from hoil.algorithms.registry import method_option_names
+    from hoil.splits import AtariSplit, load_split
+
+    if protocol not in PROTOCOLS:
+        raise HoilError(f"unknown protocol {protocol!r}; known: {', '.join(PROTOCOLS)}")
+    settings = {key: dict(value) for key, value in PROTOCOLS[protocol].items()}
+    if isinstance(load_split(env), AtariSplit):
+        settings.pop("data", None)
+    options = settings.pop("method_options", {})
+    known = method_option_names(method)
+    kept = {key: value for key, value in options.items() if key in known}
+    if kept:
+        settings["method_options"] = kept
+    return settings
