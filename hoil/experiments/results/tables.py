@@ -191,7 +191,8 @@ def references_markdown(envs: Sequence[str]) -> str:
         still = card.get("references", {}).get("stand_still")
         if still is not None:
             entries.append((f"stand still ({still['policy']})", still))
-        entries += [(role, policies[role]) for role in ("paper", "expert") if role in policies]
+        roles = ("pi1", "paper-pi1", "paper", "expert")  # pi_1s: the evolving data's sources
+        entries += [(role, policies[role]) for role in roles if role in policies]
         for name, entry in entries:
             ret = entry["return_mean"]
             lines.append(
