@@ -202,3 +202,19 @@ def test_a_mixture_mixes_the_expert_it_names_and_a_run_mixes_its_own(tmp_path: P
     spec = DatasetSpec("Hopper-v5", "evolving", 1, 0, "mixture:1:paper", max_episode_steps=5)
     made = make_dataset(spec, tmp_path)
     assert "mixture1paper" in made.name
+
+
+def test_sampled_actions_make_other_episodes_and_their_own_folder(tmp_path: Path) -> None:
+    """``sampled``: the zoo policy's Gaussian, so episodes of one spec differ from the
+    deterministic data beyond their start states; the same seed repeats them."""
+    from hoil.data.datasets import load_evolving
+
+    plain = load_evolving("Hopper", 2, 0, "pi1", tmp_path, max_episode_steps=30)
+    sampled = load_evolving("Hopper", 2, 0, "pi1", tmp_path, max_episode_steps=30, sampled=True)
+    again = load_evolving("Hopper", 2, 0, "pi1", tmp_path / "again", max_episode_steps=30,
+                          sampled=True)  # fmt: skip
+    assert not np.allclose(plain.actions, sampled.actions)
+    np.testing.assert_array_equal(sampled.actions, again.actions)  # same machine, same seed
+    spec = DatasetSpec("Hopper-v5", "evolving", 2, 0, "pi1", 30, sampled=True)
+    assert spec.folder(tmp_path).name == "evolving-pi1-sampled-seed0-n2-max30"
+    assert json.loads((spec.folder(tmp_path) / MANIFEST).read_text())["policy"]["sampled"]

@@ -40,8 +40,10 @@ def register(commands: argparse._SubParsersAction) -> None:
     make.add_argument("--expert", type=_name, default="expert",
                       help="expert, paper or a policy .npz")  # fmt: skip
     make.add_argument("--pi1", type=_name, default="pi1",
-                      help="pi1, mixture:DELTA or a policy .npz")  # fmt: skip
+                      help="pi1, paper-pi1, mixture:DELTA or a policy .npz")  # fmt: skip
     make.add_argument("--max-episode-steps", type=_positive_int, default=None)
+    make.add_argument("--sampled", action="store_true",
+                      help="sampled actions, not the policies' deterministic ones")  # fmt: skip
     make.add_argument(
         "--cache",
         type=Path,
@@ -59,14 +61,14 @@ def _cmd_data_make(args: argparse.Namespace) -> None:
     split = load_split(args.env)
     wanted = (("demos", args.demos, args.expert), ("evolving", args.evolving, args.pi1))
     specs = [
-        DatasetSpec(split.name, kind, n, args.seed, policy, args.max_episode_steps)
+        DatasetSpec(split.name, kind, n, args.seed, policy, args.max_episode_steps, args.sampled)
         for kind, n, policy in wanted
         if n > 0
     ]
     if not specs:
         raise HoilError("nothing to make: --demos and --evolving are both 0")
     for spec in specs:  # every policy checked before any dataset is written
-        resolve_policy(split, spec.policy)
+        resolve_policy(split, spec.policy, spec.sampled)
     for spec in specs:
         folder = spec.folder(args.cache)
         if args.force or not folder.exists():

@@ -58,8 +58,14 @@ class DatasetSpec:
     or the path of a zoo policy file. Empty: the kind's default."""
     max_episode_steps: int | None = None
     """Truncate episodes here; ``None``: Atari 4,500, MuJoCo the env's limit."""
+    sampled: bool = False
+    """Sample the zoo policy's actions (its Gaussian or softmax, from the episode's
+    generator) instead of its deterministic mean or argmax: stochastic data, whose
+    episodes differ from one another beyond their start states."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.sampled, bool):
+            raise HoilError(f"sampled must be true or false, got {self.sampled!r}")
         if self.kind not in DEFAULT_POLICY:
             raise HoilError(f"dataset kind must be 'demos' or 'evolving', got {self.kind!r}")
         if self.n_episodes < 1:
@@ -83,7 +89,8 @@ class DatasetSpec:
         tag = Path(self.policy).stem if self.policy.endswith(".npz") else self.policy
         tag = tag.replace(":", "")
         limit = f"-max{self.max_episode_steps}" if self.max_episode_steps else ""
-        name = f"{self.kind}-{tag}-seed{self.seed}-n{self.n_episodes}{limit}"
+        sampled = "-sampled" if self.sampled else ""
+        name = f"{self.kind}-{tag}{sampled}-seed{self.seed}-n{self.n_episodes}{limit}"
         return (cache or cache_dir()) / "datasets" / self.resolved_split().name / name
 
 
@@ -127,8 +134,11 @@ def load_zoo_policy(split: Split, policy: str) -> tuple[ZooPolicy, Path]:
     return loaded, path
 
 
-def resolve_policy(split: Split, policy: str) -> tuple[Actor, str, dict[str, Any]]:
-    """``(actor, acts_on, identity)`` of a dataset's policy spec."""
+def resolve_policy(
+    split: Split, policy: str, sampled: bool = False
+) -> tuple[Actor, str, dict[str, Any]]:
+    """``(actor, acts_on, identity)`` of a dataset's policy spec; ``sampled``: the zoo
+    policy samples its actions (see :attr:`DatasetSpec.sampled`)."""
     if policy.startswith("mixture:"):
         _, _, rest = policy.partition(":")
         share, _, strong = rest.partition(":")  # mixture:D or mixture:D:EXPERT
@@ -143,8 +153,10 @@ def resolve_policy(split: Split, policy: str) -> tuple[Actor, str, dict[str, Any
         expert, path = load_zoo_policy(split, strong or "expert")
         weak = random_actor(split, expert.acts_on)
 
+        greedy = None if not sampled else False
+
         def mixed(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-            strong, random = expert.act(obs, rng), weak(obs, rng)
+            strong, random = expert.act(obs, rng, deterministic=greedy), weak(obs, rng)
             pick = rng.random(len(obs)) < delta
             return np.where(pick.reshape(-1, *[1] * (strong.ndim - 1)), strong, random)
 
@@ -153,13 +165,22 @@ def resolve_policy(split: Split, policy: str) -> tuple[Actor, str, dict[str, Any
             "else uniform random",
             "sha256": _file_digest(path),
         }
+        if sampled:
+            identity["sampled"] = True
         return mixed, expert.acts_on, identity
     loaded, path = load_zoo_policy(split, policy)
-    identity = {
+    identity: dict[str, Any] = {
         "description": f"zoo policy {policy} ({loaded.header.acts_on}, step {loaded.header.step})",
         "sha256": _file_digest(path),
     }
-    return loaded.act, loaded.acts_on, identity
+    if not sampled:
+        return loaded.act, loaded.acts_on, identity
+    identity["sampled"] = True
+
+    def sample(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return loaded.act(obs, rng, deterministic=False)
+
+    return sample, loaded.acts_on, identity
 
 
 # ------------------------------------------------------------------ making
@@ -205,7 +226,7 @@ def _registered_id(split: Split, view: str) -> str | None:
 def make_dataset(spec: DatasetSpec, cache: Path | None = None) -> Path:
     """Generate the dataset of ``spec`` (replacing any at its folder); returns the folder."""
     split = spec.resolved_split()
-    actor, acts_on, policy_identity = resolve_policy(split, spec.policy)
+    actor, acts_on, policy_identity = resolve_policy(split, spec.policy, spec.sampled)
     record = (EXPERT,) if spec.kind == "demos" else (EXPERT, LEARNER)
     # Demonstrations and evolving data of one seed start from different states.
     seed = spec.seed * 1_000 + (0 if spec.kind == "demos" else 500)
@@ -267,7 +288,7 @@ def open_dataset(
             raise HoilError(f"{folder}: no such dataset; run: hoil data make {split.name}")
         make_dataset(spec, cache)
     manifest = read_manifest(folder)
-    _, _, policy_identity = resolve_policy(split, spec.policy)
+    _, _, policy_identity = resolve_policy(split, spec.policy, spec.sampled)
     _check_matches(folder, manifest, _identity(spec, policy_identity))
     verify_files(folder, manifest)
     episodes = read_episodes(folder)
@@ -326,10 +347,11 @@ def load_demonstrations(
     cache: Path | None = None,
     generate: bool = True,
     max_episode_steps: int | None = None,
+    sampled: bool = False,
 ) -> Demonstrations:
     """The expert demonstrations under O_E (made on first use)."""
     split = load_split(split)
-    spec = DatasetSpec(split.name, "demos", n_episodes, seed, policy, max_episode_steps)
+    spec = DatasetSpec(split.name, "demos", n_episodes, seed, policy, max_episode_steps, sampled)
     _, _, episodes = open_dataset(spec, cache, generate)
     frames, starts = _flatten(episodes, None)
     return Demonstrations(
@@ -350,10 +372,11 @@ def load_evolving(
     cache: Path | None = None,
     generate: bool = True,
     max_episode_steps: int | None = None,
+    sampled: bool = False,
 ) -> EvolvingData:
     """pi_1's evolving data under both views (made on first use)."""
     split = load_split(split)
-    spec = DatasetSpec(split.name, "evolving", n_episodes, seed, policy, max_episode_steps)
+    spec = DatasetSpec(split.name, "evolving", n_episodes, seed, policy, max_episode_steps, sampled)
     _, _, episodes = open_dataset(spec, cache, generate)
     frames, starts = _flatten(episodes, EXPERT)
     learner, _ = _flatten(episodes, LEARNER)

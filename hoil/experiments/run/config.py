@@ -43,13 +43,20 @@ class DataConfig:
     """Zoo expert of the demonstrations: ``expert``, ``paper`` (the paper's
     strength) or a policy ``.npz``."""
     pi1: str = "pi1"
-    """pi_1: ``pi1``, ``mixture:DELTA`` or a policy ``.npz``."""
+    """pi_1: ``pi1``, ``paper-pi1``, ``mixture:DELTA`` or a policy ``.npz``."""
+    sampled_actions: bool = False
+    """Both data sets from the zoo policies' sampled actions, not their deterministic
+    ones (stochastic demonstrations and evolving data; see ``hoil data make --sampled``)."""
 
     def __post_init__(self) -> None:
         for name in ("demos", "evolving"):
             _positive("data.", name, getattr(self, name))
         for name in ("expert", "pi1"):
             _name("data.", name, getattr(self, name))
+        if not isinstance(self.sampled_actions, bool):
+            raise HoilError(
+                f"data.sampled_actions must be true or false, got {self.sampled_actions!r}"
+            )
 
 
 @dataclass(frozen=True)

@@ -150,11 +150,13 @@ class Run:
     def _build(self) -> None:
         """Data, method, oracle, learner: everything but files (nothing is written)."""
         c = self.config
-        demos = load_demonstrations(self.split, c.data.demos, c.seed, c.data.expert)
+        demos = load_demonstrations(self.split, c.data.demos, c.seed, c.data.expert,
+                                    sampled=c.data.sampled_actions)  # fmt: skip
         # the expert whose actions the evaluation compares with (privileged: harness only)
         self.expert = load_zoo_policy(self.split, c.data.expert)[0]
         pi1 = evolving_policy(c.data.pi1, c.data.expert)  # a mixture mixes the run's expert
-        evolving = load_evolving(self.split, c.data.evolving, c.seed, pi1)
+        evolving = load_evolving(self.split, c.data.evolving, c.seed, pi1,
+                                 sampled=c.data.sampled_actions)  # fmt: skip
         torch.manual_seed(c.seed)
         self.method = make_method(c.method, c.method_options)
         # The run owns the oracle (its checkpoint is the run's); the method sees

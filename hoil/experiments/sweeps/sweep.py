@@ -118,12 +118,14 @@ def prepare_datasets(cells: list[Cell], log: Callable[[str], None]) -> None:
     wanted: dict[tuple, Callable[[], Any]] = {}
     for cell in cells:
         c, d = cell.config, cell.config.data
-        wanted[("demos", c.env, d.demos, c.seed, d.expert)] = lambda c=c, d=d: load_demonstrations(
-            c.env, d.demos, c.seed, d.expert
+        wanted[("demos", c.env, d.demos, c.seed, d.expert, d.sampled_actions)] = lambda c=c, d=d: (
+            load_demonstrations(c.env, d.demos, c.seed, d.expert, sampled=d.sampled_actions)
         )
         pi1 = evolving_policy(d.pi1, d.expert)
-        wanted[("evolving", c.env, d.evolving, c.seed, pi1)] = lambda c=c, d=d, p=pi1: (
-            load_evolving(c.env, d.evolving, c.seed, p)
+        wanted[("evolving", c.env, d.evolving, c.seed, pi1, d.sampled_actions)] = (
+            lambda c=c, d=d, p=pi1: load_evolving(
+                c.env, d.evolving, c.seed, p, sampled=d.sampled_actions
+            )
         )
     for load in wanted.values():
         load()
