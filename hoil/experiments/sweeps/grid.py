@@ -166,7 +166,8 @@ class SweepGrid:
         from hoil.experiments.run import RunConfig
         from hoil.experiments.run.protocols import protocol_settings
 
-        protocol = protocol_settings(self.protocol, method, env)
+        # the method first: its options (the protocol's) are checked against its config
+        protocol = {"method": method, **protocol_settings(self.protocol, method, env)}
         return RunConfig().overridden(protocol, "protocol").overridden(self.settings, "settings")
 
 
