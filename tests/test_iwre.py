@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -66,6 +67,23 @@ def test_iwre_queries_by_the_rejection_rule_within_budget(tmp_path: Path) -> Non
     shares = [metrics[f"pi1/share_{x}"] for x in "HON"]
     assert np.isclose(sum(shares), 1.0)
     assert oracle["oracle/queries_used"] > 0  # some samples passed D_w2 > .5 and g2 > .5
+
+
+def test_the_selective_update_of_d_w2_runs_when_g2_does_and_moves_d_w2(tmp_path: Path) -> None:
+    """``d2_selective_update``: Eq. 17's risk on the queried samples also trains D_w2,
+    each time g2's buffer has refilled; off, D_w2 never sees that risk."""
+    demos, evolving = _data(tmp_path)
+    base = AdversarialConfig(rejection_pretrain_steps=50, bc_steps=50, buffer_size=50)
+    runs = {}
+    for on in (False, True):
+        method = Adversarial(replace(base, d2_selective_update=on))
+        _, metrics, oracle = _train(method, demos, evolving, Budget(0.25))
+        assert oracle["oracle/queries_used"] >= 50  # g2's buffer filled at least once
+        runs[on] = (torch.cat([p.detach().flatten() for p in method.d2.net.parameters()]),
+                    metrics)  # fmt: skip
+    assert "disc/selective_risk" not in runs[False][1]
+    assert np.isfinite(runs[True][1]["disc/selective_risk"])
+    assert not torch.equal(runs[True][0], runs[False][0])
 
 
 def test_rejection_guided_queries_without_rejection_models_are_refused_early(

@@ -61,6 +61,7 @@ from hoil.algorithms.queries import STRATEGIES, Querier
 from hoil.algorithms.rejection import H, Labeller, RejectionModel, three_way_labels
 from hoil.algorithms.rewards import AbsorbingState, RewardConfig, learned_reward, terminal_weight
 from hoil.algorithms.rollout import RolloutBatch, current_obs
+from hoil.algorithms.training import fit_minibatches
 from hoil.algorithms.weighting import (
     ExpertViewDiscriminator,
     WeightingConfig,
@@ -122,6 +123,11 @@ class AdversarialConfig:
     D_w2): its positives (pi_1, alpha-weighted where weighted) against pi_1's samples
     unweighted, so that it starts at ``alpha / (1 + alpha)`` (IW) or 0.5 (GAIL) on
     pi_1's support; the supplement pretrains D_w2 for every method. 0: none."""
+    d2_selective_update: bool = False
+    """Also update D_w2 by the selective risk of Eq. 17 on the queried samples each
+    time g2 is updated (Algorithm 2's "update D_w2 and g2 by Eq. 17"): their labels
+    from D_w1 (expert or not), each weighed by g2's acceptance, so the overlap
+    region O counts little. Off by default until measured (rejection only)."""
     consistent_normalization: bool = True
     """D_w2 sees the rollout's observations normalised with the statistics its
     positives are normalised with (the current ones); ``False``: as the policy saw
@@ -382,10 +388,38 @@ class Adversarial(Method):
         actions = torch.as_tensor(held["actions"])
         steps = self.config.rejection_epochs * -(-len(obs) // self.config.discriminator.batch_size)
         d_logits = self.d2.logits(normed, actions)
-        stats = self.g2.fit(d_logits, normed, actions, torch.as_tensor(held["targets"]),
+        targets = torch.as_tensor(held["targets"])
+        stats = self.g2.fit(d_logits, normed, actions, targets,
                             torch.as_tensor(held["labels"]), steps)  # fmt: skip
         self._metrics.update({f"g2/{k}": v for k, v in stats.items()})
+        if self.config.d2_selective_update:
+            loss = self._selective_d2_update(normed, actions, targets, steps)
+            self._metrics["disc/selective_risk"] = loss
         self._new_in_g2_buffer = 0
+
+    def _selective_d2_update(
+        self, obs: torch.Tensor, actions: torch.Tensor, targets: torch.Tensor, steps: int
+    ) -> float:
+        """Eq. 17's risk for D_w2 on queried samples ``(n, *O_L)``: the cross-entropy
+        against D_w1's verdict ``targets (n,)``, weighed by g2's (fixed) acceptance and
+        normalised by its mean; ``steps`` minibatches. Returns the last risk."""
+        assert self.g2 is not None
+        accept = self.g2.accept(obs, actions)
+        net = self.d2.net
+        net.train()
+
+        def risk(idx: torch.Tensor) -> torch.Tensor:
+            logits = net(obs[idx], actions[idx])
+            bce = torch.nn.functional.binary_cross_entropy_with_logits(
+                logits, targets[idx].float(), reduction="none"
+            )
+            g = accept[idx]
+            return (bce * g).mean() / g.mean().clamp_min(1e-8)
+
+        size = self.config.discriminator.batch_size
+        last = fit_minibatches(self.d2.optimizer, risk, len(obs), size, steps,
+                               self.context.generator)  # fmt: skip
+        return float("nan") if last is None else float(last.detach())
 
     def positives(self) -> Samples:
         """D_w2's positives: its own (pi_1's, weighted) and the queried H samples, all
