@@ -148,12 +148,10 @@ def cells_markdown(results: Sequence[RunResult]) -> str:
     """Per cell group: seeds, final return (mean, min - max), normalised score, the
     fidelity columns (episode length, x distance, expert-action error), queries used
     and wall minutes; all means over seeds."""
-    lines = [
-        "| env | method | budget | demos | seeds | final return (mean) | min - max "
-        "| normalised (mean) | " + " | ".join(name for _, name, _ in FIDELITY)
-        + " | queries used (mean) | wall min (mean) |",
-        "|" + " --- |" * (13),
-    ]  # fmt: skip
+    names = ["env", "method", "budget", "demos", "seeds", "final return (mean)", "min - max",
+             "normalised (mean)", *(name for _, name, _ in FIDELITY), "queries used (mean)",
+             "wall min (mean)"]  # fmt: skip
+    lines = ["| " + " | ".join(names) + " |", "|" + " --- |" * len(names)]
     for (env, method, budget, demos), runs in group_by(results).items():
         returns = [r.final("eval/return_mean") for r in runs]
         fidelity = " | ".join(_number(_mean_of(runs, k), spec) for k, _, spec in FIDELITY)
@@ -177,7 +175,7 @@ def references_markdown(envs: Sequence[str]) -> str:
     from hoil.zoo.shipped import read_card
 
     lines = [
-        "| env | reference | return | normalised | length | x distance (m) |",
+        "| env | reference | return | normalised (strong expert) | length | x distance (m) |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for env in envs:
