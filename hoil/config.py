@@ -8,7 +8,7 @@ any field of such a tree from plain values (command-line text, a JSON or TOML
 table, a run's own ``config.json``), each value checked against the field's
 type and the dataclass's own range checks:
 
-- :func:`parse_assignments`: ``["ppo.learning_rate=1e-4", "eval_episodes=5"]``
+- :func:`parse_assignments`: ``["ppo.learning_rate=1e-4", "evaluation.episodes=5"]``
   -> a nested dict (values read as JSON, else as text), for ``hoil train
   --set``, ``hoil sweep --set`` and ``--option`` (a method's options);
 - :func:`build_config`: ``cls`` (or a ``base`` instance) with a nested dict's
