@@ -57,6 +57,66 @@ def _normalised(value: float, random: float, expert: float) -> float:
     return (value - random) / (expert - random)
 
 
+def _pi1_closeness(r_random: float, r_reference: float) -> Any:
+    """A sort key of candidates (``mean``) for pi_1: inside the pi_1 range of the
+    ``r_random`` .. ``r_reference`` scale first, then nearest the target."""
+
+    def closeness(c: dict[str, Any]) -> tuple[int, float]:
+        score = _normalised(c["mean"], r_random, r_reference)
+        inside = PI1_RANGE[0] <= score <= PI1_RANGE[1]
+        return (0 if inside else 1, abs(score - PI1_TARGET))
+
+    return closeness
+
+
+def _load_candidate(c: dict[str, Any]) -> ZooPolicy:
+    return ZooPolicy.load(c["run"] / "candidates" / f"step_{c['step']}.npz")
+
+
+def _run_candidates(split: Any, run_dirs: list[Path]) -> list[dict[str, Any]]:
+    """Every evaluated checkpoint of the zoo runs ``run_dirs`` of ``split``, as rows
+    (``run``, ``config``, ``step``, ``mean``, ...); one-line errors for another split's run."""
+    candidates = []
+    for run_dir in run_dirs:
+        config = _run_config(Path(run_dir))
+        if config["split"] != split.name:
+            raise HoilError(f"{run_dir}: a run of {config['split']}, not {split.name}")
+        for row in evaluations_of(run_dir):
+            candidates.append({"run": Path(run_dir), "config": config, **row})
+    return candidates
+
+
+def _measure_pi1(
+    ranking: list[dict[str, Any]],
+    split: Any,
+    episodes: int,
+    r_random: float,
+    r_reference: float,
+    log: Any,
+    role: str = "pi1",
+) -> tuple[dict[str, Any], dict[str, Any], list[tuple[dict[str, Any], dict[str, Any]]]]:
+    """A checkpoint's few evaluation episodes are noisy (Humanoid: 316 on 5, 423 on
+    50): measure the best-ranked candidates over the card's episodes until one lands
+    inside the pi_1 range of ``r_random`` .. ``r_reference``; returns ``(chosen, its
+    measurement, every (candidate, measurement) tried)``, chosen inside the range
+    first, then nearest the target."""
+    tried: list[tuple[dict[str, Any], dict[str, Any]]] = []
+    for c in ranking[:PI1_TRIES]:
+        log(f"{split.name}: measuring {role} candidate (step {c['step']})")
+        policy = _load_candidate(c)
+        measured = _measure(policy.act, split, policy.acts_on, episodes)
+        tried.append((c, measured))
+        if (
+            PI1_RANGE[0]
+            <= _normalised(measured["return_mean"], r_random, r_reference)
+            <= (PI1_RANGE[1])
+        ):
+            break
+    closeness = _pi1_closeness(r_random, r_reference)
+    chosen, measured = min(tried, key=lambda t: closeness({"mean": t[1]["return_mean"]}))
+    return chosen, measured, tried
+
+
 def choose_roles(
     best: dict[str, Any],
     own_run: list[dict[str, Any]],
@@ -72,13 +132,7 @@ def choose_roles(
     and scores like the paper's expert, which says nothing about imitation.
     """
     own_run = [c for c in own_run if c["step"] > 0] or own_run
-
-    def closeness(c: dict[str, Any]) -> tuple[int, float]:
-        """Inside the pi_1 range first, then nearest the target."""
-        score = _normalised(c["mean"], r_random, r_expert)
-        inside = PI1_RANGE[0] <= score <= PI1_RANGE[1]
-        return (0 if inside else 1, abs(score - PI1_TARGET))
-
+    closeness = _pi1_closeness(r_random, r_expert)
     chosen = {"expert": best, "pi1": min(own_run, key=closeness)}
     chosen["pi1_ranking"] = sorted(own_run, key=closeness)  # type: ignore[assignment]
     if family in PAPER_EXPERT_RETURN:
@@ -125,17 +179,8 @@ def export(
     split = load_split(split_name)
     if not run_dirs:
         raise HoilError("export needs at least one --run folder")
-    candidates = []
-    for run_dir in run_dirs:
-        config = _run_config(Path(run_dir))
-        if config["split"] != split.name:
-            raise HoilError(f"{run_dir}: a run of {config['split']}, not {split.name}")
-        for row in evaluations_of(run_dir):
-            candidates.append({"run": Path(run_dir), "config": config, **row})
-
-    def load(c: dict[str, Any]) -> ZooPolicy:
-        return ZooPolicy.load(c["run"] / "candidates" / f"step_{c['step']}.npz")
-
+    candidates = _run_candidates(split, run_dirs)
+    load = _load_candidate
     # A checkpoint's few evaluation episodes are noisy (stochastic Atari policies
     # above all): measure the best few over the card's episodes, keep the best.
     ranked = sorted(candidates, key=lambda c: -c["mean"])[:EXPERT_TRIES]
@@ -153,21 +198,7 @@ def export(
 
     chosen = choose_roles(best, own_run, r_random, r_expert, split.family)
     ranking = chosen.pop("pi1_ranking")
-    # A checkpoint's few evaluation episodes are noisy (Humanoid: 316 on 5, 423 on 50):
-    # measure the best-ranked pi_1 candidates until one lands inside the range.
-    tried: list[tuple[dict[str, Any], dict[str, Any]]] = []
-    for c in ranking[:PI1_TRIES]:
-        log(f"{split.name}: measuring pi1 candidate (step {c['step']})")
-        measured = _measure(load(c).act, split, acts_on, episodes)
-        tried.append((c, measured))
-        if PI1_RANGE[0] <= _normalised(measured["return_mean"], r_random, r_expert) <= PI1_RANGE[1]:
-            break
-    pi1, pi1_measured = min(
-        tried,
-        key=lambda t: abs(_normalised(t[1]["return_mean"], r_random, r_expert) - PI1_TARGET)
-        + (0 if PI1_RANGE[0] <= _normalised(t[1]["return_mean"], r_random, r_expert)
-           <= PI1_RANGE[1] else 10),
-    )  # fmt: skip
+    pi1, pi1_measured, tried = _measure_pi1(ranking, split, episodes, r_random, r_expert, log)
     chosen["pi1"] = pi1
     policies: dict[str, Any] = {}
     for role, c in chosen.items():
@@ -274,34 +305,13 @@ def export_paper_pi1(
     r_random = card["policies"]["random"]["return_mean"]
     r_paper = card["policies"]["paper"]["return_mean"]
     r_expert = card["policies"]["expert"]["return_mean"]
-    candidates = []
-    for run_dir in run_dirs:
-        config = _run_config(Path(run_dir))
-        if config["split"] != split.name:
-            raise HoilError(f"{run_dir}: a run of {config['split']}, not {split.name}")
-        candidates += [{"run": Path(run_dir), "config": config, **row}
-                       for row in evaluations_of(run_dir) if row["step"] > 0]  # fmt: skip
+    candidates = [c for c in _run_candidates(split, run_dirs) if c["step"] > 0]
     if not candidates:
         raise HoilError(f"{split.name}: no evaluated checkpoint in the runs")
-
-    def closeness(c: dict[str, Any]) -> tuple[int, float]:
-        score = _normalised(c["mean"], r_random, r_paper)
-        return (0 if PI1_RANGE[0] <= score <= PI1_RANGE[1] else 1, abs(score - PI1_TARGET))
-
-    tried = []
-    for c in sorted(candidates, key=closeness)[:PI1_TRIES]:
-        log(f"{split.name}: measuring paper-pi1 candidate (step {c['step']})")
-        policy = ZooPolicy.load(c["run"] / "candidates" / f"step_{c['step']}.npz")
-        measured = _measure(policy.act, split, policy.acts_on, episodes)
-        tried.append((c, measured))
-        if PI1_RANGE[0] <= _normalised(measured["return_mean"], r_random, r_paper) <= PI1_RANGE[1]:
-            break
-    chosen, measured = min(
-        tried,
-        key=lambda t: abs(_normalised(t[1]["return_mean"], r_random, r_paper) - PI1_TARGET)
-        + (0 if PI1_RANGE[0] <= _normalised(t[1]["return_mean"], r_random, r_paper)
-           <= PI1_RANGE[1] else 10),
-    )  # fmt: skip
+    ranking = sorted(candidates, key=_pi1_closeness(r_random, r_paper))
+    chosen, measured, tried = _measure_pi1(
+        ranking, split, episodes, r_random, r_paper, log, role=PAPER_PI1
+    )
     shutil.copyfile(
         chosen["run"] / "candidates" / f"step_{chosen['step']}.npz", root / f"{PAPER_PI1}.npz"
     )
