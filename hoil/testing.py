@@ -249,3 +249,38 @@ def register_testing_envs() -> None:
 
 
 register_testing_envs()
+
+
+def tiny_run_config(
+    method: str,
+    expert: Path | str,
+    pi1: Path | str | None = None,
+    *,
+    env: str = "Hopper",
+    steps: int = 1024,
+    segment_steps: int = 512,
+    budget_ratio: float = 0.25,
+    method_options: dict[str, Any] | None = None,
+    diagnostics: bool = False,
+    eval_max_steps: int | None = None,
+    seed: int = 0,
+    n_steps: int = 128,
+    batch_size: int = 64,
+) -> Any:
+    """A RunConfig of a test-sized run: 2 demonstrations and 2 pi_1 episodes from the
+    zoo policy files ``expert`` and ``pi1`` (default: ``expert``), one evaluation
+    episode, PPO on 2 sub-envs with one epoch."""
+    from hoil.algorithms.core import PPOConfig
+    from hoil.experiments.run import DataConfig, EvaluationConfig, RunConfig, ScheduleConfig
+
+    return RunConfig(
+        env=env,
+        method=method,
+        method_options=method_options or {},
+        budget_ratio=budget_ratio,
+        seed=seed,
+        data=DataConfig(demos=2, evolving=2, expert=str(expert), pi1=str(pi1 or expert)),
+        schedule=ScheduleConfig(steps=steps, segment_steps=segment_steps),
+        evaluation=EvaluationConfig(episodes=1, max_steps=eval_max_steps, diagnostics=diagnostics),
+        ppo=PPOConfig(n_envs=2, n_steps=n_steps, batch_size=batch_size, n_epochs=1),
+    )

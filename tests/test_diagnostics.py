@@ -27,9 +27,8 @@ def test_hon_metrics_by_hand() -> None:
 def test_diagnostics_are_logged_and_charge_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from hoil.algorithms.core import PPOConfig
-    from hoil.experiments.run import DataConfig, EvaluationConfig, Run, RunConfig, ScheduleConfig
-    from hoil.testing import random_zoo_policy
+    from hoil.experiments.run import Run
+    from hoil.testing import random_zoo_policy, tiny_run_config
 
     monkeypatch.setenv("HOIL_CACHE", str(tmp_path))
     policy = tmp_path / "p.npz"
@@ -38,13 +37,8 @@ def test_diagnostics_are_logged_and_charge_nothing(
                "bc_steps": 20}  # fmt: skip
     rows = {}
     for diagnostics in (False, True):
-        config = RunConfig(
-            env="Hopper", method="iwre", method_options=options, budget_ratio=0.1,
-            data=DataConfig(demos=2, evolving=2, expert=str(policy), pi1=str(policy)),
-            schedule=ScheduleConfig(steps=1024, segment_steps=512),
-            evaluation=EvaluationConfig(episodes=1, diagnostics=diagnostics),
-            ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
-        )  # fmt: skip
+        config = tiny_run_config("iwre", policy, method_options=options, budget_ratio=0.1,
+                                 diagnostics=diagnostics)  # fmt: skip
         rows[diagnostics] = Run(config, tmp_path / str(diagnostics), log=lambda _: None).train()
     assert (tmp_path / "True" / "hon.png").exists()
     assert not (tmp_path / "False" / "hon.png").exists()
@@ -78,21 +72,15 @@ def test_diagnostics_of_the_rand_methods_label_with_d_w1_alone(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """IW, GAIL-Rand and IW-Rand have D_w1 and no g1: every sample is accepted (H or N)."""
-    from hoil.algorithms.core import PPOConfig
-    from hoil.experiments.run import DataConfig, EvaluationConfig, Run, RunConfig, ScheduleConfig
-    from hoil.testing import random_zoo_policy
+    from hoil.experiments.run import Run
+    from hoil.testing import random_zoo_policy, tiny_run_config
 
     monkeypatch.setenv("HOIL_CACHE", str(tmp_path))
     policy = tmp_path / "p.npz"
     random_zoo_policy("Hopper-v5", "state", seed=1).save(policy)
-    config = RunConfig(
-        env="Hopper", method="gail-rand", method_options={"weighting": {"pretrain_steps": 20}},
-        budget_ratio=0.1,
-        data=DataConfig(demos=2, evolving=2, expert=str(policy), pi1=str(policy)),
-        schedule=ScheduleConfig(steps=512, segment_steps=512),
-        evaluation=EvaluationConfig(episodes=1, diagnostics=True),
-        ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
-    )  # fmt: skip
+    config = tiny_run_config("gail-rand", policy, steps=512, budget_ratio=0.1,
+                             method_options={"weighting": {"pretrain_steps": 20}},
+                             diagnostics=True)  # fmt: skip
     last = Run(config, tmp_path / "run", log=lambda _: None).train()[-1]
     assert last["hon/percentage_O"] == 0.0  # no rejection model: nothing is rejected
     assert last["hon/percentage_H"] + last["hon/percentage_N"] == pytest.approx(1.0)

@@ -6,10 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from hoil.algorithms.core import PPOConfig
 from hoil.algorithms.registry import METHODS
-from hoil.experiments.run import DataConfig, EvaluationConfig, Run, RunConfig, ScheduleConfig
-from hoil.testing import random_zoo_policy
+from hoil.experiments.run import Run
+from hoil.testing import random_zoo_policy, tiny_run_config
 
 W = {"weighting": {"pretrain_steps": 20, "image_pretrain_steps": 5}}
 QUICK = {
@@ -48,12 +47,10 @@ def test_method_runs_within_budget(
     policy = tmp_path / "policy.npz"
     random_zoo_policy(env, acts_on, seed=1, deterministic=acts_on == "state").save(policy)
     steps = 2048
-    config = RunConfig(
-        env=env, method=method, method_options=QUICK[method], budget_ratio=BUDGET.get(method, 0.25),
-        seed=0, data=DataConfig(demos=2, evolving=2, expert=str(policy), pi1=str(policy)),
-        schedule=ScheduleConfig(steps=steps, segment_steps=1024),
-        evaluation=EvaluationConfig(episodes=1, max_steps=300 if env.startswith("Qbert") else None),
-        ppo=PPOConfig(n_envs=2, n_steps=256, batch_size=128, n_epochs=1),
+    config = tiny_run_config(
+        method, policy, env=env, steps=steps, segment_steps=1024,
+        budget_ratio=BUDGET.get(method, 0.25), method_options=QUICK[method],
+        eval_max_steps=300 if env.startswith("Qbert") else None, n_steps=256, batch_size=128,
     )  # fmt: skip
     if env.startswith("Qbert"):  # short episodes: 2 x 200 steps of data (evaluation: 300)
         monkeypatch.setattr("hoil.data.datasets.ATARI_MAX_EPISODE_STEPS", 200)

@@ -10,12 +10,12 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
-from hoil.algorithms.core import LearnerContext, PPOConfig
+from hoil.algorithms.core import LearnerContext
 from hoil.algorithms.gama import GAMA, GAMAConfig
 from hoil.algorithms.nets import mlp, reverse_gradient
 from hoil.data.containers import Demonstrations, EvolvingData
-from hoil.experiments.run import DataConfig, EvaluationConfig, Run, RunConfig, ScheduleConfig
-from hoil.testing import random_zoo_policy
+from hoil.experiments.run import Run
+from hoil.testing import random_zoo_policy, tiny_run_config
 
 
 def test_gradient_reversal_flips_the_encoders_domain_gradient() -> None:
@@ -79,16 +79,11 @@ def test_paired_methods_query_within_the_budget(
     monkeypatch.setenv("HOIL_CACHE", str(tmp_path))
     policy = tmp_path / "policy.npz"
     random_zoo_policy("Hopper-v5", "state", seed=1, deterministic=True).save(policy)
-    config = RunConfig(
-        env="Hopper", method=method, budget_ratio=0.05,
-        # a rule that always finds candidates: domain-confident may find none in so short
-        # a run once pi_1's statistics normalise both domains alike
-        method_options={"pretrain_steps": 50, "strategy": "lowest-margin"},
-        data=DataConfig(demos=2, evolving=2, expert=str(policy), pi1=str(policy)),
-        schedule=ScheduleConfig(steps=2048, segment_steps=512),
-        evaluation=EvaluationConfig(episodes=1),
-        ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=128, n_epochs=1),
-    )  # fmt: skip
+    # a rule that always finds candidates: domain-confident may find none in so short
+    # a run once pi_1's statistics normalise both domains alike
+    options = {"pretrain_steps": 50, "strategy": "lowest-margin"}
+    config = tiny_run_config(method, policy, steps=2048, budget_ratio=0.05, batch_size=128,
+                             method_options=options)  # fmt: skip
     rows = Run(config, tmp_path / "run", log=lambda _: None).train()
     for row in rows:  # the budget is released with the steps, and never overdrawn
         allowed = int(row["step"] * 0.05)

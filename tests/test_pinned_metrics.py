@@ -22,10 +22,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from hoil.algorithms.core import PPOConfig
 from hoil.algorithms.registry import METHODS
-from hoil.experiments.run import DataConfig, EvaluationConfig, Run, RunConfig, ScheduleConfig
-from hoil.testing import metric_rows_without_wall_time, random_zoo_policy
+from hoil.experiments.run import Run
+from hoil.testing import metric_rows_without_wall_time, random_zoo_policy, tiny_run_config
 from hoil.versions import cpu_model, versions
 
 PINS = Path(__file__).parent / "pinned" / "metrics.json"
@@ -65,14 +64,9 @@ def short_run(method: str, root: Path, monkeypatch: pytest.MonkeyPatch) -> list[
     expert, pi1 = root / "expert.npz", root / "pi1.npz"
     random_zoo_policy(env, "state", seed=1).save(expert)
     random_zoo_policy(env, "state", seed=2).save(pi1)
-    config = RunConfig(
-        env=env, method=method, method_options=OPTIONS[method],
-        budget_ratio=float("inf") if method == "lbc" else 0.25, seed=0,
-        data=DataConfig(demos=2, evolving=2, expert=str(expert), pi1=str(pi1)),
-        schedule=ScheduleConfig(steps=1024, segment_steps=512),
-        evaluation=EvaluationConfig(episodes=1, max_steps=100),
-        ppo=PPOConfig(n_envs=2, n_steps=128, batch_size=64, n_epochs=1),
-    )  # fmt: skip
+    budget = float("inf") if method == "lbc" else 0.25
+    config = tiny_run_config(method, expert, pi1, env=env, budget_ratio=budget,
+                             method_options=OPTIONS[method], eval_max_steps=100)  # fmt: skip
     Run(config, root / "run", log=lambda _: None).train()
     rows = metric_rows_without_wall_time(root / "run")
     return [{k: v for k, v in row.items() if not k.startswith("time/")} for row in rows]
