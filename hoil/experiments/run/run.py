@@ -154,6 +154,8 @@ class Run:
                                     sampled=c.data.sampled_actions)  # fmt: skip
         # the expert whose actions the evaluation compares with (privileged: harness only)
         self.expert = load_zoo_policy(self.split, c.data.expert)[0]
+        self.references = reference_returns(self.split.name, c.data.expert)  # the card's
+        self._off_support: dict[str, float] | None = None  # D_w1 is fixed: measured once
         pi1 = evolving_policy(c.data.pi1, c.data.expert)  # a mixture mixes the run's expert
         evolving = load_evolving(self.split, c.data.evolving, c.seed, pi1,
                                  sampled=c.data.sampled_actions)  # fmt: skip
@@ -233,9 +235,8 @@ class Run:
             self.config.evaluation.max_steps,
             self.expert,
         )
-        references = reference_returns(self.split.name, self.config.data.expert)
-        if references:
-            low, high = references["random"], references["expert"]
+        if self.references:
+            low, high = self.references["random"], self.references["expert"]
             row["eval/normalised"] = (row["eval/return_mean"] - low) / (high - low)
         if self.config.evaluation.diagnostics:
             from hoil.experiments.diagnostics import (
@@ -247,7 +248,11 @@ class Run:
             max_steps = self.config.evaluation.max_steps
             views = rollout_both_views(self.split, act, 2, EVAL_SEED, max_steps)
             row.update(iwre_hon(self.method, venv.normalize_obs, views))
-            row.update(off_support_expert_rates(self.method, self.split, EVAL_SEED, max_steps))
+            if self._off_support is None:  # D_w1 does not change after setup
+                self._off_support = off_support_expert_rates(
+                    self.method, self.split, EVAL_SEED, max_steps
+                )
+            row.update(self._off_support)
         return row
 
     def _write_metrics(self, rows: list[dict[str, Any]]) -> None:
@@ -266,8 +271,7 @@ class Run:
 
         c = self.config
         title = f"{c.method} on {self.split.name}, budget {c.budget_ratio:g}, seed {c.seed}"
-        references = reference_returns(self.split.name, c.data.expert) or None
-        plot_learning_curve(rows, self.out / "learning_curve.png", title, references)
+        plot_learning_curve(rows, self.out / "learning_curve.png", title, self.references or None)
         if has_hon(rows):
             plot_hon(rows, self.out / "hon.png", title)
 
