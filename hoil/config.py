@@ -25,11 +25,13 @@ import dataclasses
 import json
 import math
 import re
+import tomllib
 import types
 import typing
+from pathlib import Path
 from typing import Any
 
-from hoil.errors import OptionError
+from hoil.errors import HoilError, OptionError
 
 INTEGER = re.compile(r"[+-]?[0-9]+")
 """Integer text: digits only (``int()`` would also take ``"1_0"``)."""
@@ -92,6 +94,42 @@ def _text_constant(text: str) -> Any:
     # NaN stays a number, for the field's range check to name; Infinity and -Infinity
     # become text, which a float field reads as inf (or refuses) like any other text.
     return math.nan if text == "NaN" else text
+
+
+def read_table_file(path: str | Path, what: str, holding: str = "settings") -> dict[str, Any]:
+    """The table of a ``.toml`` or ``.json`` file (any other suffix: JSON), with
+    one-line :class:`~hoil.errors.HoilError`\\ s naming the file: unreadable, not
+    valid, not a table. A number too large for a float (``1e309``) is refused, not
+    read as infinity, and so are JSON's ``NaN``/``Infinity`` (write ``"inf"``)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise HoilError(f"{path}: cannot read the {what} ({err.strerror})") from None
+    except UnicodeError:
+        raise HoilError(f"{path}: the {what} is not text") from None
+    try:
+        if path.suffix == ".toml":
+            raw = tomllib.loads(text, parse_float=_file_float)
+        else:
+            raw = json.loads(text, parse_float=_file_float, parse_constant=_file_constant)
+    except (ValueError, tomllib.TOMLDecodeError) as err:
+        kind = "TOML" if path.suffix == ".toml" else "JSON"
+        raise HoilError(f"{path}: not valid {kind} ({err})") from None
+    if not isinstance(raw, dict):
+        raise HoilError(f"{path}: expected a table of {holding}")
+    return raw
+
+
+def _file_float(text: str) -> float:
+    value = float(text)
+    if math.isinf(value):
+        raise ValueError(f"number {text} is too large for a float (write 'inf' if you mean it)")
+    return value
+
+
+def _file_constant(text: str) -> float:
+    raise ValueError(f"{text} is not a number a config may hold (write 'inf' as a string)")
 
 
 def build_config(cls: type, options: dict[str, Any], where: str, base: Any = None) -> Any:

@@ -284,3 +284,17 @@ def tiny_run_config(
         evaluation=EvaluationConfig(episodes=1, max_steps=eval_max_steps, diagnostics=diagnostics),
         ppo=PPOConfig(n_envs=2, n_steps=n_steps, batch_size=batch_size, n_epochs=1),
     )
+
+
+def run_cli(args: list[str]) -> int:
+    """``hoil ARGS`` in this process (``hoil.cli.main``), its exit status; the torch
+    thread count that the command sets is put back after it (tests share a process)."""
+    import torch
+
+    from hoil.cli import main
+
+    threads = torch.get_num_threads()
+    try:
+        return main(args)
+    finally:
+        torch.set_num_threads(threads)

@@ -216,7 +216,7 @@ def test_corrupt_dataset_manifest_is_one_line(
 ) -> None:
     cache = tmp_path / "data-cache"
     shutil.copytree(made[0], cache)
-    (folder,) = (cache / "datasets" / "Hopper-v5").iterdir()
+    folder = DatasetSpec("Hopper-v5", "demos", 1, 0, made[1], 5).folder(cache)
     manifest = json.loads((folder / MANIFEST).read_text())
     corrupt(manifest, folder)
     (folder / MANIFEST).write_text(json.dumps(manifest))

@@ -177,6 +177,8 @@ def test_cli_data_make(tmp_path: Path, hopper_policy: str, capsys: pytest.Captur
     assert main([*args, "--expert", hopper_policy, "--pi1", hopper_policy]) == 0
     out = capsys.readouterr().out
     assert "demos, 2 episodes" in out and "evolving, 1 episodes" in out
+    assert "Minari id hoil/Hopper-v5/demos-policy-seed0-n2-v0" in out
+    assert f"MINARI_DATASETS_PATH={tmp_path / 'minari'} " in out
     assert main([*args, "--expert", "nonsense"]) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith("hoil: error: policy must be") and "\n" not in err
@@ -216,5 +218,5 @@ def test_sampled_actions_make_other_episodes_and_their_own_folder(tmp_path: Path
     assert not np.allclose(plain.actions, sampled.actions)
     np.testing.assert_array_equal(sampled.actions, again.actions)  # same machine, same seed
     spec = DatasetSpec("Hopper-v5", "evolving", 2, 0, "pi1", 30, sampled=True)
-    assert spec.folder(tmp_path).name == "evolving-pi1-sampled-seed0-n2-max30"
+    assert spec.folder(tmp_path).name == "evolving-pi1-sampled-seed0-n2-max30-v0"
     assert json.loads((spec.folder(tmp_path) / MANIFEST).read_text())["policy"]["sampled"]

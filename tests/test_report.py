@@ -8,11 +8,20 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
+from matplotlib.colors import to_hex
 
 from hoil.cli import main
+from hoil.experiments.plots import LABELS, METHOD_COLOURS, REFERENCE_COLOUR
 from hoil.experiments.results.collect import collect_runs
-from hoil.experiments.results.figures import plot_mean_curves
+from hoil.experiments.results.figures import (
+    env_curves_figure,
+    final_against_figure,
+    hon_curves_figure,
+    plot_mean_curves,
+    query_efficiency_figure,
+)
 from hoil.experiments.results.tables import final_scores_markdown, score_table, trapezoid_area
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -101,6 +110,8 @@ def test_report_writes_figures_and_tables(sweep: Path) -> None:
     for name in ("curves-Hopper-v5", "curves-Swimmer-v5", "budget-Hopper-v5", "demos-Hopper-v5",
                  "hon-Hopper-v5", "query-efficiency"):  # fmt: skip
         assert (sweep / f"{name}.png").read_bytes()[:8] == PNG, name
+        assert (sweep / f"{name}.pdf").read_bytes()[:5] == b"%PDF-", name  # for a paper
+        assert b"<svg" in (sweep / f"{name}.svg").read_bytes()[:1000], name
     assert not (sweep / "budget-Swimmer-v5.png").exists()  # one budget only there
     assert not (sweep / "hon-Swimmer-v5.png").exists()  # no H/O/N columns there
     report = (sweep / "report.md").read_text()
@@ -168,3 +179,86 @@ def test_an_offline_run_is_finished_at_step_0(tmp_path: Path) -> None:
         metrics.write_text(metrics.read_text().replace("\n512,", "\n0,"))
     (result,) = collect_runs(tmp_path)
     assert result.config["method"] == "bc" and result.rows[-1]["step"] == 0
+
+
+def _drawn(ax) -> dict[str, tuple[str, object]]:
+    """The axes' data lines (not the grey references): label -> (colour, line style)."""
+    return {
+        line.get_label(): (to_hex(line.get_color()), line.get_linestyle())
+        for line in ax.get_lines()
+        if not line.get_label().startswith("_") and line.get_color() != REFERENCE_COLOUR
+    }
+
+
+def test_a_method_has_its_colour_and_a_budget_its_line_style(sweep: Path) -> None:
+    results = collect_runs(sweep)
+    with pytest.warns(UserWarning, match="one seed"):  # iwre's 4 and 10 demos
+        fig = env_curves_figure(results, "Hopper-v5")
+    drawn = _drawn(fig.axes[0])
+    assert len(drawn) == 3 + 3  # gail-rand at 3 budgets, iwre at 3 demonstration counts
+    for label, (colour, _) in drawn.items():
+        assert colour == METHOD_COLOURS[label.split(",")[0]], label
+    styles = {style for label, (_, style) in drawn.items() if label.startswith("gail-rand")}
+    assert len(styles) == 3  # one per budget ratio
+    assert {c for c, _ in drawn.values()} == {METHOD_COLOURS["iwre"], METHOD_COLOURS["gail-rand"]}
+    (legend,) = fig.legends  # beside the axes, not on the data
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert any(label.startswith("expert (") for label in labels)
+    assert any(label.startswith("stand still (") for label in labels)
+    assert any(label.startswith("random (") for label in labels)
+    fig = final_against_figure(results, "Hopper-v5", "budget")
+    assert fig is not None and _drawn(fig.axes[0])  # references there too
+    assert sum(line.get_color() == REFERENCE_COLOUR for line in fig.axes[0].get_lines()) == 3
+
+
+def _band_at(collection, x: float) -> tuple[float, float]:
+    ys = [y for vx, y in collection.get_paths()[0].vertices if vx == x]
+    return min(ys), max(ys)
+
+
+def test_bands_are_bootstrap_intervals_and_one_seed_has_none(sweep: Path) -> None:
+    results = collect_runs(sweep)
+    with pytest.warns(UserWarning, match=r"one seed.*iwre, budget 0\.25, 4 demos"):
+        fig = env_curves_figure(results, "Hopper-v5")
+    ax = fig.axes[0]
+    banded = [label for label in _drawn(ax) if "no interval" not in label]
+    assert len(ax.collections) == len(banded) == 4  # a band per line of 4 seeds
+    assert sum("1 seed: no interval" in label for label in _drawn(ax)) == 2
+    # gail-rand b0.25's final returns over seeds: 197, 199, 201, 203 (mean 200)
+    low, high = _band_at(ax.collections[banded.index("gail-rand, budget 0.25, 20 demos (4 seeds)")],
+                         1024.0)  # fmt: skip
+    assert 197.0 < low < 200.0 < high < 203.0  # narrower than min-max, holds the mean
+    assert "shaded: 95% bootstrap CI of the mean over seeds" in [
+        t.get_text() for t in fig.legends[0].get_texts()
+    ]
+    # iwre at 4 and 10 demos (1 seed each) and 20 demos (4 seeds): error bars at 20 only
+    with pytest.warns(UserWarning, match="iwre at 4, 10"):
+        fig = final_against_figure(results, "Hopper-v5", "demos")
+    assert "iwre (1-4 seeds)" in _drawn(fig.axes[0])
+    (bars,) = fig.axes[0].collections  # the error bars' segments: one, at 20 demos
+    (segment,) = [s for s in bars.get_segments() if len(s) and not np.isnan(s).any()]
+    ((x, low), (_, high)) = segment
+    assert x == 20 and 1.0 < low < 4.5 < high < 9.0  # Hopper's final returns 1, 9, 3, 5
+
+
+def test_figure_axes_are_labelled_in_words(sweep: Path) -> None:
+    results = collect_runs(sweep)
+    figures = [env_curves_figure(results, "Swimmer-v5"), hon_curves_figure(results, "Hopper-v5"),
+               final_against_figure(results, "Hopper-v5", "budget"),
+               query_efficiency_figure(results)]  # fmt: skip
+    for fig in figures:
+        for ax in fig.axes:
+            text = ax.get_xlabel() + ax.get_ylabel()
+            assert "/" not in text and not any(key in text for key in LABELS if "/" in key)
+    assert len(figures[1].axes) == 6  # accuracy and share of states, per region
+
+
+def test_query_efficiency_is_in_normalised_units(sweep: Path) -> None:
+    fig = query_efficiency_figure(collect_runs(sweep))
+    ax = fig.axes[0]
+    (bars,) = ax.containers  # gail-rand: the only budget sweep
+    # gail-rand's final normalised score is 0.1 at every budget: its mean over them is 0.1
+    assert [bar.get_height() for bar in bars] == pytest.approx([0.1])
+    assert to_hex(bars[0].get_facecolor()) == METHOD_COLOURS["gail-rand"]
+    assert "normalised return" in ax.get_ylabel()
+    assert {line.get_ydata()[0] for line in ax.get_lines()} == {0.0, 1.0}  # random, expert

@@ -21,13 +21,11 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-import torch
 
 from hoil.algorithms.core import PPOConfig
-from hoil.cli import main
 from hoil.errors import HoilError
 from hoil.experiments.run import Run, RunConfig
-from hoil.testing import random_zoo_policy
+from hoil.testing import random_zoo_policy, run_cli
 
 WALL_TIME = ("time/fps", "time/time_elapsed")
 """SB3's wall-time columns: the only ones two runs of one config may disagree on."""
@@ -61,25 +59,13 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Path]]
         policy = root / "policy.npz"
         random_zoo_policy("Hopper-v5", "state", seed=1).save(policy)
         args = [*TINY, "--expert", str(policy), "--pi1", str(policy)]
-        threads = torch.get_num_threads()
-        try:
-            assert main([*args, "--out", str(root / "whole")]) == 0
-        finally:
-            torch.set_num_threads(threads)
+        assert run_cli([*args, "--out", str(root / "whole")]) == 0
         yield {"root": root, "policy": policy, "whole": root / "whole"}
 
 
 def _args(world: dict[str, Path], out: Path, *extra: str) -> list[str]:
     policy = str(world["policy"])
     return [*TINY, "--expert", policy, "--pi1", policy, "--out", str(out), *extra]
-
-
-def _main(args: list[str]) -> int:
-    threads = torch.get_num_threads()  # main sets the process's torch threads
-    try:
-        return main(args)
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _copy(world: dict[str, Path], name: str) -> Path:
@@ -117,15 +103,16 @@ def test_a_killed_and_resumed_run_keeps_sb3s_log_row_for_row(
     cmd = [sys.executable, "-c", DIE_IN_SECOND_EVALUATION, *_args(world, killed)]
     proc = subprocess.run(cmd, env=os.environ.copy(), capture_output=True, text=True)
     assert proc.returncode == -9, proc.stderr
-    assert len(_progress_rows(killed)) == 4  # 2 rows after its checkpoint, to be dropped
-    assert _main(_args(world, killed, "--resume")) == 0
+    # a row per rollout and one per evaluation: segment 0's 3, then 2 rollouts after its
+    # checkpoint, to be dropped
+    assert len(_progress_rows(killed)) == 5
+    assert run_cli(_args(world, killed, "--resume")) == 0
     whole = _progress_rows(world["whole"])
-    assert len(whole) == 4 and "train/loss" in whole[-1]
+    assert len(whole) == 6 and whole[-2]["train/loss"] and whole[-1]["eval/return_mean"]
     assert _progress_rows(killed) == whole
-    try:  # TensorBoard's view of the killed run's events: the resumed ones purge the dropped
-        from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-    except ImportError:
-        return
+    # TensorBoard's view of the killed run's events: the resumed ones purge the dropped
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
     scalars = []
     for run in (killed, world["whole"]):
         events = EventAccumulator(str(run / "sb3"))
@@ -141,7 +128,7 @@ def test_a_resume_of_a_finished_run_changes_no_file(
     monkeypatch.setenv("HOIL_CACHE", str(world["root"] / "cache"))
     out = _copy(world, "finished")
     before = _hashes(out)
-    assert _main(_args(world, out, "--resume")) == 0
+    assert run_cli(_args(world, out, "--resume")) == 0
     assert _hashes(out) == before
 
 
@@ -188,7 +175,7 @@ def test_a_corrupt_checkpoint_is_one_line_and_changes_no_file(
     damage(target)
     before = _hashes(out)
     capsys.readouterr()
-    assert _main(_args(world, out, "--resume", "--steps", "3072")) == 1  # would train on
+    assert run_cli(_args(world, out, "--resume", "--steps", "3072")) == 1  # would train on
     err = capsys.readouterr().err.strip()
     assert target.name in err and "\n" not in err, err
     assert _hashes(out) == before
@@ -202,7 +189,7 @@ def test_a_resume_under_another_thread_count_is_refused(
     before = _hashes(out)
     capsys.readouterr()
     args = _args(world, out, "--resume", "--steps", "3072", "--threads", "2")
-    assert _main(args) == 1
+    assert run_cli(args) == 1
     err = capsys.readouterr().err.strip()
     assert "--threads 1" in err and "\n" not in err, err
     assert _hashes(out) == before
@@ -223,10 +210,10 @@ def test_a_command_that_fails_to_load_its_data_writes_nothing(
     shutil.rmtree(out, ignore_errors=True)
     args = _args(world, out)
     bad = [*args, "--expert", str(world["root"] / "no-such-policy.npz")]  # the last one counts
-    assert _main(bad) == 1
+    assert run_cli(bad) == 1
     assert "no-such-policy.npz" in capsys.readouterr().err
     assert not out.exists()
-    assert _main(args) == 0  # the corrected command
+    assert run_cli(args) == 0  # the corrected command
 
 
 def test_a_run_that_dies_before_its_first_checkpoint_does_not_refuse_another_config(
@@ -242,9 +229,9 @@ def test_a_run_that_dies_before_its_first_checkpoint_does_not_refuse_another_con
     with monkeypatch.context() as patch:
         patch.setattr(Run, "_evaluate", boom)
         with pytest.raises(RuntimeError, match="boom"):
-            _main(_args(world, out, "--steps", "1024"))
+            run_cli(_args(world, out, "--steps", "1024"))
     assert (out / "config.json").exists() and not (out / "checkpoint" / "state.json").exists()
-    assert _main(_args(world, out, "--steps", "1024", "--seed", "5")) == 0  # another config
+    assert run_cli(_args(world, out, "--steps", "1024", "--seed", "5")) == 0  # another config
     assert '"seed": 5' in (out / "config.json").read_text()
 
 

@@ -25,6 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 from gymnasium import spaces
+from stable_baselines3 import PPO
 from torch import nn
 
 from hoil.algorithms.rollout import HiddenRewardVecEnv, RelabelingRolloutBuffer, RolloutBatch
@@ -110,6 +111,12 @@ class Method(ABC):
     """Needs a split whose two views are the same (``gail-homogeneous``): not a HOIL
     method, so the sweep presets leave it out."""
 
+    def will_query(self, budget: Budget) -> bool:
+        """Whether it ever asks the oracle under ``budget`` (those that never do take
+        no budget: their runs are named without one)."""
+        del budget
+        return False
+
     def offers_hon_labels(self, budget: Budget) -> bool:
         """Whether, under ``budget``, it has the D_w1 (and g1) whose H/O/N labels the
         diagnostics read (``expert_view_labels``, ``learner_view_labels``)."""
@@ -136,6 +143,20 @@ class Method(ABC):
         del state
 
 
+HOOK_PARAMS = ("rollout_buffer_class", "rollout_buffer_kwargs")
+"""PPO's attributes that hold the method's hook (the method and the env it reads
+keys from): never pickled into a saved model."""
+
+
+class LearnerPPO(PPO):
+    """SB3's PPO whose ``save`` leaves out the rollout hook, so that
+    ``model.save(path)`` works on a hoil learner and writes a plain PPO zip that
+    ``PPO.load`` reads without hoil's objects (the hook cannot be pickled)."""
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), *HOOK_PARAMS]
+
+
 class _NoHook:
     def __call__(self, batch: RolloutBatch) -> torch.Tensor:
         return torch.zeros(len(batch.obs))
@@ -157,7 +178,6 @@ def build_learner(
     ``oracle`` is the run's oracle (a new one of ``budget`` if ``None``); the
     caller keeps it (for checkpoints), the method gets only ``oracle.access``.
     """
-    from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
     split = load_split(split)
@@ -190,7 +210,7 @@ def build_learner(
         gamma=ppo.gamma,
     )
     hook = _NoHook() if method.uses_true_reward else method.on_rollout
-    model = PPO(
+    model = LearnerPPO(
         "MlpPolicy",
         venv,
         seed=seed,

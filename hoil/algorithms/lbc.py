@@ -31,6 +31,7 @@ from hoil.algorithms.rollout import RolloutBatch
 from hoil.algorithms.training import fit_minibatches
 from hoil.algorithms.weighting import ExpertViewScaler
 from hoil.errors import BudgetError
+from hoil.oracle import Budget
 
 
 class ExpertViewPolicy(nn.Module):
@@ -83,6 +84,9 @@ class LBC(Method):
     def __init__(self, config: LBCConfig | None = None) -> None:
         self.config = config or LBCConfig()
         self._metrics: dict[str, float] = {}
+
+    def will_query(self, budget: Budget) -> bool:
+        return budget.releases_any
 
     def setup(self, context: LearnerContext) -> None:
         super().setup(context)

@@ -33,6 +33,7 @@ from hoil.algorithms.rewards import AbsorbingState, RewardConfig, learned_reward
 from hoil.algorithms.rollout import RolloutBatch, current_obs
 from hoil.algorithms.weighting import ExpertViewScaler
 from hoil.errors import OptionError
+from hoil.oracle import Budget
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,9 @@ class PairedViewMethod(Method):
         self.config = config
         self.rollouts = 0
         self._metrics: dict[str, float] = {}
+
+    def will_query(self, budget: Budget) -> bool:
+        return self.config.strategy != "none" and budget.releases_any
 
     # ------------------------------------------------------------ subclasses
 

@@ -13,6 +13,8 @@ from hoil.algorithms.rollout import RolloutBatch
 
 
 class PPOL(Method):
+    """PPO on the learner view with the env's true reward (a reference, not imitation)."""
+
     name = "ppo-l"
     uses_true_reward = True
 

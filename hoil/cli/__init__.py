@@ -10,7 +10,9 @@ command (group) is a module of this package with a ``register(commands)``.
     hoil zoo export ENV --run DIR [--run DIR ...]           pick expert/pi_1/paper, write cards
     hoil zoo list                                           the shipped policies' cards
     hoil data make ENV [--seed 0] [--demos 20] [--evolving 20] [--cache DIR] [--force]
+    hoil methods [NAME]                   the methods; a method's options and defaults
     hoil train [--env Hopper] [--method iwre] [--budget-ratio 0.25] [--steps N] [--seed 0]
+    hoil eval RUN_DIR [--episodes N] [--video]   a run's policy again (and filmed)
     hoil sweep [--preset budget-study] [--scale smoke] [--config FILE] [--seeds 0 1] ...
     hoil report SWEEP_DIR [--out DIR]     figures, report.md, IQM table (rliable)
 
@@ -27,14 +29,14 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from hoil.cli import data, demo, report, splits, sweep, train, zoo
-from hoil.cli.parsing import _OneLineParser
+from hoil.cli import data, demo, evaluate, methods, report, splits, sweep, train, zoo
+from hoil.cli.parsing import _OneLineParser, cache_folder
 from hoil.errors import HoilError
 
 __all__ = ["build_parser", "main"]
 
 # The order of ``hoil --help``'s command list.
-_COMMANDS = (splits, demo, zoo, train, sweep, report, data)
+_COMMANDS = (splits, demo, zoo, methods, train, evaluate, sweep, report, data)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,7 +62,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hoil`` console script; returns the exit status."""
     args = build_parser().parse_args(argv)
     try:
-        args.func(args)
+        with cache_folder(getattr(args, "cache", None)):
+            args.func(args)
     except HoilError as err:
         print(f"hoil: error: {err}", file=sys.stderr)
         return 1

@@ -1,6 +1,6 @@
 """``hoil data make``: generate (or verify) a split's expert demonstrations (O_E
 and actions) and its evolving data (pi_1's trajectories, both views and actions)
-in the cache.
+in the cache, as Minari datasets whose ids it prints.
 
     hoil data make ENV [--seed 0] [--demos 20] [--evolving 20] [--cache DIR] [--force]
 """
@@ -8,6 +8,7 @@ in the cache.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from hoil.cli.parsing import _int_at_least, _name, _OneLineParser, _positive_int, _seed
@@ -72,10 +73,34 @@ def _cmd_data_make(args: argparse.Namespace) -> None:
     for spec in specs:
         folder = spec.folder(args.cache)
         if args.force or not folder.exists():
+            print(f"making {spec.minari_id()}: {spec.n_episodes} episodes of {spec.policy} on "
+                  f"{split.name} ...", flush=True)  # fmt: skip
             make_dataset(spec, args.cache)
+        else:
+            print(f"checking {spec.minari_id()} (found) ...", flush=True)
         _, manifest, _ = open_dataset(spec, args.cache, generate=False)
         returns = manifest["returns"]
         print(
             f"{folder}: {spec.kind}, {len(returns)} episodes, {manifest['steps']} steps, "
             f"return {sum(returns) / len(returns):.1f} (policy {manifest['policy']['description']})"
+            f"; Minari id {spec.minari_id()}"
+        )
+    _print_minari_hint(args.cache)
+
+
+def _print_minari_hint(cache: Path | None) -> None:
+    """How to reach the datasets from Minari, and (on stderr) that a folder of the
+    layout before Minari ids is dead weight: hoil no longer reads it."""
+    from hoil.paths import cache_dir, datasets_dir
+
+    print(
+        f"Minari: MINARI_DATASETS_PATH={datasets_dir(cache)} lets minari.load_dataset(ID) "
+        "load these and minari.list_local_datasets() list them"
+    )
+    old = (cache or cache_dir()) / "datasets"
+    if old.is_dir():
+        print(
+            f"note: {old} holds datasets of hoil's layout before Minari ids, which hoil "
+            "no longer reads; delete it",
+            file=sys.stderr,
         )

@@ -4,9 +4,11 @@ types (integers in range, seeds, thread counts, names) and ``--option KEY=VALUE`
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, NoReturn
 
 from hoil.config import INTEGER
@@ -101,3 +103,30 @@ def settings_from_flags(args: argparse.Namespace, flags: tuple[SettingFlag, ...]
             node = node.setdefault(group, {})
         node[leaf] = value
     return settings
+
+
+def add_cache_flag(parser: argparse.ArgumentParser) -> None:
+    """``--cache DIR``: the cache folder of this command (datasets, runs, sweeps, zoo
+    runs); :func:`cache_folder` puts it in place while the command runs."""
+    parser.add_argument("--cache", type=Path, default=None,
+                        help="cache folder (default: $HOIL_CACHE, else ~/.cache/hoil)")  # fmt: skip
+
+
+@contextlib.contextmanager
+def cache_folder(folder: Path | None) -> Iterator[None]:
+    """``$HOIL_CACHE`` set to ``folder`` (if given) for the block, and back after it:
+    everything that reads the cache, sweep workers included, then sees one folder."""
+    from hoil.paths import CACHE_ENV
+
+    if folder is None:
+        yield
+        return
+    before = os.environ.get(CACHE_ENV)
+    os.environ[CACHE_ENV] = str(Path(folder).expanduser().resolve())
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(CACHE_ENV, None)
+        else:
+            os.environ[CACHE_ENV] = before

@@ -27,5 +27,6 @@ def register(commands: argparse._SubParsersAction) -> None:
 def _cmd_report(args: argparse.Namespace) -> None:
     from hoil.experiments.results.report import write_report
 
-    written = write_report(args.sweep_dir, args.out, reps=args.reps)
-    print(f"report: {written[0]} and {len(written) - 1} figure(s) beside it")
+    written = write_report(args.sweep_dir, args.out, reps=args.reps, log=print)
+    report, scores, *figures = written
+    print(f"report: {report}, with {scores.name} and {len(figures)} figure(s) beside it")

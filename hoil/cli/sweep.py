@@ -15,6 +15,7 @@ from typing import Any
 from hoil.cli.parsing import (
     RUN_SETTING_FLAGS,
     _positive_int,
+    add_cache_flag,
     add_setting_flags,
     settings_from_flags,
 )
@@ -53,6 +54,7 @@ def register(commands: argparse._SubParsersAction) -> None:
                        help="any run setting for every cell, as for hoil train "
                        "(ppo.learning_rate=1e-4; repeatable; over a file's settings)")  # fmt: skip
     sweep.add_argument("--out", type=Path, help="sweep folder (default: the cache's sweeps/)")
+    add_cache_flag(sweep)
     sweep.add_argument("--workers", type=_positive_int, help="local workers (default: cores)")
     sweep.add_argument("--backend", choices=["local", "ray"], default="local")
     sweep.add_argument("--address", help="Ray cluster address (default: start a local Ray)")

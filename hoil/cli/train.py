@@ -7,15 +7,17 @@
 from __future__ import annotations
 
 import argparse
-import math
+import contextlib
 import sys
 from pathlib import Path
+from typing import Any
 
 from hoil.cli.parsing import (
     RUN_SETTING_FLAGS,
     SettingFlag,
     _seed,
     _threads,
+    add_cache_flag,
     add_setting_flags,
     settings_from_flags,
 )
@@ -36,8 +38,14 @@ def register(commands: argparse._SubParsersAction) -> None:
     from hoil.experiments.run.protocols import PROTOCOLS
 
     train = commands.add_parser("train", help="one run of a method: a run folder, resumable")
-    train.add_argument("--env", default="Hopper", help="split name (default: Hopper)")
-    train.add_argument("--method", default="iwre", choices=sorted(METHODS), help="(default: iwre)")
+    train.add_argument("--config", type=Path, metavar="FILE",
+                       help="run settings from a .toml or .json file (a run's own config.json "
+                       "too), under the flags and --set")  # fmt: skip
+    train.add_argument("--print-config", action="store_true",
+                       help="print the resolved config (every default) and exit")  # fmt: skip
+    train.add_argument("--env", default=None, help="split name (default: Hopper)")
+    train.add_argument("--method", default=None, choices=sorted(METHODS),
+                       help="(default: iwre; options: hoil methods NAME)")  # fmt: skip
     train.add_argument(
         "--option",
         action="append",
@@ -56,12 +64,19 @@ def register(commands: argparse._SubParsersAction) -> None:
     train.add_argument("--protocol", default="default", choices=sorted(PROTOCOLS),
                        help="a bundle of settings under the flags: paper = the paper's "
                        "experts, pi_1 and reward (default: default)")  # fmt: skip
-    train.add_argument("--budget-ratio", default="0.25", help="queries per env step ('inf')")
+    train.add_argument("--budget-ratio", default=None,
+                       help="queries per env step ('inf'; default: 0.25)")  # fmt: skip
     train.add_argument("--max-queries", default=None, help="absolute cap on the queries")
     add_setting_flags(train, TRAIN_SETTING_FLAGS)
+    train.add_argument("--track", action="store_true",
+                       help="track the run with Weights & Biases (the wandb extra)")  # fmt: skip
+    train.add_argument("--wandb-project", default="hoil", help="W&B project (default: hoil)")
+    train.add_argument("--wandb-entity", default=None, help="W&B entity (default: yours)")
     train.add_argument("--threads", type=_threads, default=1, help="torch threads")
-    train.add_argument("--device", default="cpu", choices=["auto", "cpu", "cuda"])
+    train.add_argument("--device", default=None, choices=["auto", "cpu", "cuda"],
+                       help="(default: cpu)")  # fmt: skip
     train.add_argument("--out", type=Path, help="run folder (default: the cache's runs/)")
+    add_cache_flag(train)
     train.add_argument("--resume", action="store_true", help="continue the run in --out")
     train.add_argument(
         "--progress",
@@ -72,46 +87,83 @@ def register(commands: argparse._SubParsersAction) -> None:
     train.set_defaults(func=_cmd_train)
 
 
-def _cmd_train(args: argparse.Namespace) -> None:
-    import torch
-
-    from hoil.experiments.run import Run, RunConfig
+def resolved_config(args: argparse.Namespace) -> Any:
+    """The run config of ``hoil train``'s arguments, each layer over the one before:
+    RunConfig's defaults, the protocol, the ``--config`` file, the flags, ``--set``
+    (every key checked against RunConfig)."""
+    from hoil.config import read_table_file
+    from hoil.experiments.run import RunConfig
     from hoil.experiments.run.protocols import protocol_settings
     from hoil.oracle import Budget
-    from hoil.paths import cache_dir
 
-    budget = Budget.parse(args.budget_ratio, args.max_queries)
-    chosen = {
-        "env": args.env,
-        "method": args.method,
-        "method_options": parse_assignments(args.option, "--option"),
-        "budget_ratio": budget.ratio,
-        "max_queries": budget.max_queries,
-        "device": _device(args.device),
-        **settings_from_flags(args, TRAIN_SETTING_FLAGS),
-    }
-    # the protocol, then the flags, then --set, key by key; each checked against RunConfig
+    chosen: dict[str, Any] = {"method_options": parse_assignments(args.option, "--option")}
+    for key in ("env", "method"):
+        if getattr(args, key) is not None:
+            chosen[key] = getattr(args, key)
+    if args.budget_ratio is not None:
+        chosen["budget_ratio"] = Budget.parse(args.budget_ratio).ratio
+    if args.max_queries is not None:  # checked here, with the ratio of the flag or 0.25
+        chosen["max_queries"] = Budget.parse(
+            args.budget_ratio or "0.25", args.max_queries
+        ).max_queries
+    if args.device is not None:
+        chosen["device"] = _device(args.device)
+    chosen.update(settings_from_flags(args, TRAIN_SETTING_FLAGS))
+    if not chosen["method_options"]:
+        del chosen["method_options"]
+    settings = parse_assignments(args.set, "--set")
+    from_file: dict[str, Any] = {}
+    if args.config is not None:
+        from_file = read_table_file(args.config, "run config")
+        if isinstance(from_file.get("config"), dict) and "versions" in from_file:
+            from_file = from_file["config"]  # a run's config.json: its resolved config
+    # the protocol depends on the method and env, which the file or the flags may set
+    above = RunConfig().overridden(from_file, str(args.config)).overridden(chosen, "flags")
+    above = above.overridden(settings)
     config = RunConfig().overridden(
-        protocol_settings(args.protocol, args.method, args.env), "--protocol"
+        protocol_settings(args.protocol, above.method, above.env), "--protocol"
     )
-    config = config.overridden(chosen, "flags")
-    config = config.overridden(parse_assignments(args.set, "--set"))
+    config = config.overridden(from_file, str(args.config)).overridden(chosen, "flags")
+    return config.overridden(settings)
+
+
+def _cmd_train(args: argparse.Namespace) -> None:
+    import json
+
+    import torch
+
+    from hoil.experiments.run import Run, default_run_folder
+
+    config = resolved_config(args)
+    if args.print_config:
+        print(json.dumps(config.to_dict(), indent=2))
+        return
     torch.set_num_threads(args.threads)  # after every check: a refused command changes nothing
-    ratio = "inf" if math.isinf(config.budget_ratio) else f"{config.budget_ratio:g}"
-    name = f"{config.method}-{config.to_dict()['env']}-b{ratio}-seed{config.seed}"
-    out = args.out or cache_dir() / "runs" / name
+    if args.budget_ratio is not None and not config.queries:
+        print(f"note: {config.method} never queries the oracle: --budget-ratio does not apply")
+    out = args.out or default_run_folder(config)
     show = sys.stderr.isatty() if args.progress is None else args.progress
-    rows = Run(config, out, progress=show).train(resume=args.resume)
+    run = Run(config, out, progress=show)
+    with contextlib.ExitStack() as stack:
+        if args.track:
+            from hoil.experiments.run.tracking import wandb_tracking
+
+            stack.enter_context(wandb_tracking(config, out, args.wandb_project, args.wandb_entity))
+        rows = run.train(resume=args.resume)
     last = rows[-1]
     normalised = last.get("eval/normalised")
     score = "" if normalised is None else f" ({normalised:.2f} of the expert, normalised)"
+    queries = (
+        f", queries used {last['oracle/queries_used']:,} of {last['oracle/queries_allowed']:,}"
+        if config.queries
+        else ""
+    )
     print(
         f"{config.method} on {config.to_dict()['env']}: {last['step']:,} steps, "
-        f"return {last['eval/return_mean']:.1f}{score}, "
-        f"queries used {last['oracle/queries_used']:,} of {last['oracle/queries_allowed']:,}\n"
+        f"return {last['eval/return_mean']:.1f}{score}{queries}\n"
         f"run folder: {out}\n"
         f"  metrics.csv, learning_curve.png{', hon.png' if (out / 'hon.png').exists() else ''}, "
-        "policy.zip (PPO.load) + vecnormalize.pkl"
+        "policy.zip (PPO.load) + vecnormalize.pkl; hoil eval RUN_DIR evaluates it again"
     )
 
 

@@ -13,7 +13,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hoil.cli.parsing import _OneLineParser, _positive_int, _seed, _threads
+from hoil.cli.parsing import _OneLineParser, _positive_int, _seed, _threads, add_cache_flag
+
+PACKAGE = "package"
+"""``--into package``: write into the installed package's zoo (what hoil ships)."""
+_INTO_HELP = ("zoo folder to write the cards into (default: the cache's zoo/export; "
+              "'package': the installed package's zoo, which hoil's runs read)")  # fmt: skip
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -30,6 +35,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     zoo_train.add_argument("--steps", type=_positive_int, help="total env steps (default: recipe)")
     zoo_train.add_argument("--out", type=Path, help="run folder (default: the cache's zoo/runs)")
     zoo_train.add_argument("--threads", type=_threads, default=1, help="torch threads")
+    add_cache_flag(zoo_train)
     zoo_train.set_defaults(func=_cmd_zoo_train)
     zoo_export = zoo_commands.add_parser(
         "export", help="choose expert, pi_1 and paper-strength checkpoints; measure; write cards"
@@ -38,8 +44,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     zoo_export.add_argument(
         "--run", type=Path, action="append", help="training run folder (repeat for several seeds)"
     )
-    zoo_export.add_argument("--into", type=Path, help="zoo folder (default: the package's)")
+    zoo_export.add_argument("--into", type=Path, help=_INTO_HELP)
     zoo_export.add_argument("--episodes", type=_positive_int, default=50)
+    add_cache_flag(zoo_export)
     zoo_export.set_defaults(func=_cmd_zoo_export)
     zoo_paper = zoo_commands.add_parser(
         "export-paper-pi1",
@@ -48,14 +55,14 @@ def register(commands: argparse._SubParsersAction) -> None:
     zoo_paper.add_argument("env", help="split name")
     zoo_paper.add_argument("--run", type=Path, action="append", required=True,
                            help="training run folder (repeatable)")  # fmt: skip
-    zoo_paper.add_argument("--into", type=Path, help="zoo folder (default: the package's)")
+    zoo_paper.add_argument("--into", type=Path, help=_INTO_HELP)
     zoo_paper.add_argument("--episodes", type=_positive_int, default=50)
     zoo_paper.set_defaults(func=_cmd_zoo_export_paper_pi1)
     zoo_refs = zoo_commands.add_parser(
         "references", help="measure the stand-still reference of cards and write it into them"
     )
     zoo_refs.add_argument("envs", nargs="+", help="split names")
-    zoo_refs.add_argument("--into", type=Path, help="zoo folder (default: the package's)")
+    zoo_refs.add_argument("--into", type=Path, help=_INTO_HELP)
     zoo_refs.set_defaults(func=_cmd_zoo_references)
     zoo_list = zoo_commands.add_parser("list", help="the shipped policies' cards")
     zoo_list.add_argument("--markdown", action="store_true", help="as a markdown table")
@@ -83,20 +90,50 @@ def _cmd_zoo_export(args: argparse.Namespace) -> None:
 
     split = load_split(args.env)
     runs = args.run or [cache_dir() / "zoo" / "runs" / f"{split.name}-seed0"]
-    export(split.name, runs, into=args.into, episodes=args.episodes)
+    into = _export_folder(args.into, [])
+    export(split.name, runs, into=into, episodes=args.episodes)
+    _where(into)
 
 
 def _cmd_zoo_export_paper_pi1(args: argparse.Namespace) -> None:
     from hoil.zoo.export import export_paper_pi1
 
-    export_paper_pi1(args.env, args.run, into=args.into, episodes=args.episodes)
+    into = _export_folder(args.into, [args.env])
+    export_paper_pi1(args.env, args.run, into=into, episodes=args.episodes)
+    _where(into)
+
+
+def _export_folder(into: Path | None, updated: list[str]) -> Path | None:
+    """The zoo folder an export writes into (``None``: the package's, only when asked
+    with ``--into package``). The cards of ``updated`` (commands that add to a card)
+    are first copied there from the package, which itself is left as it is."""
+    import shutil
+
+    from hoil.paths import cache_dir
+    from hoil.splits import load_split
+    from hoil.zoo.shipped import zoo_dir
+
+    if into is not None and str(into) == PACKAGE:
+        return None
+    folder = into or cache_dir() / "zoo" / "export"
+    for env in updated:
+        name = load_split(env).name
+        if not (folder / name / "card.json").exists() and (zoo_dir() / name).is_dir():
+            shutil.copytree(zoo_dir() / name, folder / name, dirs_exist_ok=True)
+    return folder
+
+
+def _where(into: Path | None) -> None:
+    if into is not None:
+        print(f"written into {into} (not the package: --into {PACKAGE} ships it with hoil)")
 
 
 def _cmd_zoo_references(args: argparse.Namespace) -> None:
     from hoil.zoo.references import add_references
 
+    into = _export_folder(args.into, args.envs)
     for env in args.envs:
-        card = add_references(env, args.into)
+        card = add_references(env, into)
         still = card["references"]["stand_still"]
         gains = still["gains"]
         print(
@@ -109,6 +146,7 @@ def _cmd_zoo_references(args: argparse.Namespace) -> None:
                 else ""
             )
         )
+    _where(into)
 
 
 def _cmd_zoo_list(args: argparse.Namespace) -> None:

@@ -5,8 +5,10 @@ Example (made on first use from the shipped zoo)::
     demos = load_demonstrations("Hopper")     # demos.observations: (n, 6), O_E only
     evolving = load_evolving("Hopper")        # both views of pi_1's steps
 
-A dataset is identified by its :class:`DatasetSpec`; its folder is
-``<cache>/datasets/<split>/<kind>-<policy>-seed<seed>-n<episodes>``. A missing one
+A dataset is identified by its :class:`DatasetSpec`, and named by its Minari id,
+``hoil/<split>/<kind>-<policy>-seed<seed>-n<episodes>-v0`` (e.g.
+``hoil/Hopper-v5/demos-expert-seed0-n20-v0``); its folder is that id under
+:func:`~hoil.paths.datasets_dir`, a Minari root. A missing one
 is generated on first use (deterministic in the seed); a found one is checked
 against the spec (split definition, env, policy file) and its checksums before it
 is read, and any mismatch is a one-line error rather than a silent wrong run.
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -25,18 +28,27 @@ from gymnasium import spaces
 
 from hoil.data.collect import collect, stack_frames
 from hoil.data.containers import Demonstrations, EvolvingData
-from hoil.data.store import MANIFEST, read_episodes, read_manifest, verify_files, write_dataset
+from hoil.data.store import (
+    MANIFEST,
+    dataset_folder,
+    read_episodes,
+    read_manifest,
+    verify_files,
+    write_dataset,
+)
 from hoil.envs.views import EXPERT, LEARNER, make_paired_env
 from hoil.errors import HoilError
-from hoil.paths import cache_dir
+from hoil.paths import datasets_dir
 from hoil.splits import AtariSplit, Split, load_split
 from hoil.versions import versions
 from hoil.zoo.acting import Actor, random_actor
 from hoil.zoo.policy import ZooPolicy
-from hoil.zoo.shipped import ROLES
+from hoil.zoo.shipped import ROLES, reference_returns
 
 Kind = Literal["demos", "evolving"]
 DEFAULT_POLICY: dict[str, str] = {"demos": "expert", "evolving": "pi1"}
+NAMESPACE = "hoil"
+"""The Minari namespace of hoil's datasets; below it, one namespace per split."""
 ATARI_MAX_EPISODE_STEPS = 4_500
 """Atari episodes are cut at 4,500 agent steps (5 minutes of play): a weak policy
 can otherwise idle for the ALE's 27,000, and 20 such episodes of frames would be
@@ -85,13 +97,39 @@ class DatasetSpec:
             return self.max_episode_steps
         return ATARI_MAX_EPISODE_STEPS if isinstance(self.resolved_split(), AtariSplit) else None
 
-    def folder(self, cache: Path | None = None) -> Path:
+    def minari_id(self) -> str:
+        """``hoil/<split>/<kind>-<policy>[-sampled]-seed<seed>-n<episodes>[-max<steps>]-v0``:
+        Minari's ``namespace/name-vN``, one namespace per split, so the same data set
+        of two envs gets two ids. Minari's ids allow no dots: the split's turn into
+        dashes (``Hopper.full-v5`` -> ``Hopper-full-v5``, still unique, as a split
+        name has no other dash), the name's into underscores (``mixture0_5``)."""
         tag = Path(self.policy).stem if self.policy.endswith(".npz") else self.policy
         tag = tag.replace(":", "")
         limit = f"-max{self.max_episode_steps}" if self.max_episode_steps else ""
         sampled = "-sampled" if self.sampled else ""
         name = f"{self.kind}-{tag}{sampled}-seed{self.seed}-n{self.n_episodes}{limit}"
-        return (cache or cache_dir()) / "datasets" / self.resolved_split().name / name
+        split = self.resolved_split().name.replace(".", "-")
+        return f"{NAMESPACE}/{_id_safe(split)}/{_id_safe(name)}-v0"
+
+    def folder(self, cache: Path | None = None) -> Path:
+        """``<cache>/minari/<minari id>``: where Minari itself would keep the id."""
+        return dataset_folder(datasets_dir(cache), self.minari_id())
+
+    def references(self) -> tuple[float, float] | None:
+        """``(random, expert)`` returns of the zoo card, Minari's reference scores: the
+        expert this data's policy is or mixes (``paper`` for ``paper``, ``paper-pi1``
+        and ``mixture:D:paper``; else the strong one). ``None`` without a card."""
+        policy = self.policy
+        if policy.startswith("mixture:"):
+            policy = policy.split(":")[2] if policy.count(":") == 2 else "expert"
+        expert = "paper" if policy in ("paper", "paper-pi1") else "expert"
+        refs = reference_returns(self.resolved_split().name, expert)
+        return (refs["random"], refs["expert"]) if refs else None
+
+
+def _id_safe(text: str) -> str:
+    """``text`` in the characters Minari's id parser accepts (letters, digits, ``_-``)."""
+    return re.sub(r"[^-\w]", "_", text)
 
 
 # ------------------------------------------------------------------ policies
@@ -240,14 +278,14 @@ def make_dataset(spec: DatasetSpec, cache: Path | None = None) -> Path:
         "returns": returns,
         "versions": versions(),
     }
-    folder = spec.folder(cache)
     what = (
         "expert demonstrations (expert view O_E only)"
         if spec.kind == "demos"
         else ("evolving data of pi_1 (expert view O_E and learner view O_L of the same steps)")
     )
-    write_dataset(
-        folder,
+    return write_dataset(
+        datasets_dir(cache),
+        spec.minari_id(),
         episodes,
         observation_space,
         action_space,
@@ -255,8 +293,8 @@ def make_dataset(spec: DatasetSpec, cache: Path | None = None) -> Path:
         single_view=EXPERT if spec.kind == "demos" else None,
         description=f"hoil {split.name}: {what}; true rewards are for evaluation only",
         env_id=_registered_id(split, "expert" if spec.kind == "demos" else "paired"),
+        references=spec.references(),
     )
-    return folder
 
 
 # ------------------------------------------------------------------ loading
@@ -289,7 +327,9 @@ def open_dataset(
         make_dataset(spec, cache)
     manifest = read_manifest(folder)
     _, _, policy_identity = resolve_policy(split, spec.policy, spec.sampled)
-    _check_matches(folder, manifest, _identity(spec, policy_identity))
+    # The id too: Minari reads it from the folder's place, so a moved one would mislead.
+    expected = {**_identity(spec, policy_identity), "minari_id": spec.minari_id()}
+    _check_matches(folder, manifest, expected)
     verify_files(folder, manifest)
     episodes = read_episodes(folder)
     _check_summary(folder, manifest, episodes, spec)

@@ -1,9 +1,12 @@
 """Datasets on disk: Minari (HDF5) datasets, compressed, with a manifest that vouches for them.
 
-A dataset folder is a Minari dataset (``metadata.json`` and ``data/main_data.hdf5``,
-written by ``minari.create_dataset_from_buffers``, so ``minari.MinariDataset``
-reads it) plus ``hoil.json``, the manifest: what the dataset is (split, kind,
-policy, seed, episodes) and the SHA-256 of its files.
+A dataset folder is a Minari dataset (``data/metadata.json`` and
+``data/main_data.hdf5``, written by ``minari.create_dataset_from_buffers``) plus
+``hoil.json``, the manifest: what the dataset is (split, kind, policy, seed,
+episodes), its Minari id and the SHA-256 of its files. The folder is
+``<root>/<dataset id>``, as in Minari's own store, so with ``MINARI_DATASETS_PATH``
+set to the root ``minari.list_local_datasets()`` lists the datasets and
+``minari.load_dataset(id)`` loads one.
 
 Two things are done beyond Minari's writer, both invisible to Minari's reader:
 
@@ -36,6 +39,8 @@ from hoil.errors import HoilError
 from hoil.io import atomic_write_text
 
 MANIFEST = "hoil.json"
+NAMESPACE_FILE = "namespace_metadata.json"
+"""What marks a Minari namespace folder (``minari.list_local_namespaces``)."""
 FORMAT = "hoil-dataset/1"
 _DATA_FILE = Path("data") / "main_data.hdf5"
 _METADATA_FILE = Path("data") / "metadata.json"
@@ -115,8 +120,49 @@ def _recompress(source: Path, target: Path) -> None:
         copy(src, dst)
 
 
+def dataset_folder(root: Path, dataset_id: str) -> Path:
+    """The folder of ``dataset_id`` under a Minari root; one-line error for an id
+    Minari's parser refuses (``[namespace/]name-vN``: with a version, without dots)."""
+    from minari.dataset.minari_dataset import parse_dataset_id
+
+    try:
+        _, _, version = parse_dataset_id(dataset_id)
+    except (ValueError, TypeError):
+        version = None
+    if version is None:
+        raise HoilError(f"{dataset_id!r} is not a Minari dataset id ([namespace/]name-vN)")
+    return Path(root) / dataset_id
+
+
+def _finish_metadata(data: Path, references: tuple[float, float] | None) -> None:
+    """Record the size after compression and the reference scores in Minari's metadata.
+
+    The scores are set here rather than through ``create_dataset_from_buffers``: its
+    writer keeps explicit scores only when it knows an evaluation env (a user's
+    split file has none), and then builds that env just to learn it needs none.
+    """
+    from minari.dataset.minari_storage import MinariStorage
+
+    storage = MinariStorage.read(data)
+    update: dict[str, Any] = {"dataset_size": storage.get_size()}
+    if references is not None:
+        update["ref_min_score"], update["ref_max_score"] = references
+    storage.update_metadata(update)
+
+
+def _adopt_namespaces(build_root: Path, root: Path) -> None:
+    """Give ``root`` the namespace files Minari's writer made in the build root, keeping
+    any already there: ``minari.list_local_namespaces`` finds namespaces by them."""
+    for made in sorted(build_root.rglob(NAMESPACE_FILE)):
+        target = root / made.relative_to(build_root)
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(made, target)
+
+
 def write_dataset(
-    folder: Path,
+    root: Path,
+    dataset_id: str,
     episodes: Sequence[Episode],
     observation_space: gym.Space,
     action_space: gym.Space,
@@ -124,22 +170,25 @@ def write_dataset(
     single_view: str | None,
     description: str,
     env_id: str | None = None,
-) -> None:
-    """Write ``episodes`` as a Minari dataset at ``folder`` (replacing a previous one).
+    references: tuple[float, float] | None = None,
+) -> Path:
+    """Write ``episodes`` as the Minari dataset ``dataset_id`` under the Minari root
+    ``root`` (replacing a previous one); returns its folder, ``root/dataset_id``.
 
     ``single_view``: store that view's observations as a plain array (the
     demonstrations); ``None`` stores all recorded views as a dict (evolving data).
     ``env_id``: a registered id Minari records (``recover_environment``).
+    ``references``: ``(random, expert)`` returns, Minari's ``ref_min_score`` and
+    ``ref_max_score`` (``minari.get_normalized_score``).
     """
     import minari
 
-    folder = Path(folder)
+    folder = dataset_folder(root, dataset_id)
     folder.parent.mkdir(parents=True, exist_ok=True)
+    # Hidden, so neither Minari's listing nor a reader takes the build for a dataset.
     with tempfile.TemporaryDirectory(prefix=".build-", dir=folder.parent) as tmp:
-        root = Path(tmp)
-        name = re.sub(r"[^-\w]", "_", folder.name)  # Minari's ids: no '.' (mixture:0.5)
-        dataset_id = f"hoil/{name}-v0"
-        with _minari_root(root), warnings.catch_warnings():
+        build_root = Path(tmp)
+        with _minari_root(build_root), warnings.catch_warnings():
             # Minari nags about the optional metadata (permalink, e-mail); the
             # manifest carries hoil's provenance instead.
             warnings.simplefilter("ignore", UserWarning)
@@ -155,20 +204,21 @@ def write_dataset(
                 data_format="hdf5",
                 jpeg_encoding=False,
             )
-        built = root / "hoil" / f"{name}-v0"
+        built = build_root / dataset_id
         raw = built / _DATA_FILE
         packed = raw.with_suffix(".packed")
         _recompress(raw, packed)
         os.replace(packed, raw)
+        _finish_metadata(built / _DATA_FILE.parent, references)
         files = {name: sha256(built / name) for name in DATA_FILES}
-        atomic_write_text(
-            built / MANIFEST,
-            json.dumps({"format": FORMAT, **manifest, "files": files}, indent=2, sort_keys=True),
-        )
+        record = {"format": FORMAT, **manifest, "minari_id": dataset_id, "files": files}
+        atomic_write_text(built / MANIFEST, json.dumps(record, indent=2, sort_keys=True))
+        _adopt_namespaces(build_root, Path(root))
         if folder.exists():  # replacing: move the old one aside first, then drop it
-            stale = root / "stale"
+            stale = build_root / "stale"
             os.replace(folder, stale)
         os.replace(built, folder)
+    return folder
 
 
 def read_manifest(folder: Path) -> dict[str, Any]:

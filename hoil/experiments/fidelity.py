@@ -45,6 +45,14 @@ def _action_error(learner: np.ndarray, expert: np.ndarray, discrete: bool) -> fl
     return float(np.mean((np.asarray(learner, np.float64) - np.asarray(expert, np.float64)) ** 2))
 
 
+def normalised_return(value: float, references: dict[str, float]) -> float | None:
+    """``value`` on the card's scale: random 0, the run's expert 1 (``None`` without a card)."""
+    if not references:
+        return None
+    low, high = references["random"], references["expert"]
+    return (value - low) / (high - low)
+
+
 def evaluate_fidelity(
     act: Actor,
     split: str | Split,

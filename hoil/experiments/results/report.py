@@ -10,6 +10,7 @@ normalised scores with 95% stratified bootstrap confidence intervals, computed b
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 from hoil.errors import HoilError
@@ -31,28 +32,38 @@ from hoil.experiments.results.tables import (
 from hoil.io import atomic_write_text
 
 
-def write_report(root: Path, out: Path | None = None, reps: int = 10_000) -> list[Path]:
+def write_report(
+    root: Path,
+    out: Path | None = None,
+    reps: int = 10_000,
+    log: Callable[[str], None] | None = None,
+) -> list[Path]:
     """``report.md``, ``scores.json`` (one row per run) and the figures of the runs
     under ``root`` (a sweep folder), written into ``out`` (default ``root``); returns
-    their paths, report first.
+    their paths, report first. ``log`` (e.g. ``print``) is told each step as it starts.
     Only finished runs count; the report says how many unfinished ones it left out."""
+    say = log or (lambda line: None)
     root = Path(root)
     out = Path(out) if out is not None else root
     if not root.is_dir():
         raise HoilError(f"{root}: no such sweep folder")
     if out.exists() and not out.is_dir():
         raise HoilError(f"--out {out}: not a folder")
+    say(f"reading the run folders under {root} ...")
     every = collect_runs(root, finished_only=False)
     results = [r for r in every if r.finished]
     if not results:
         raise HoilError(f"{root}: no finished run folder (config.json + metrics.csv) under it")
+    unfinished = len(every) - len(results)
+    say(f"{len(results)} finished runs ({unfinished} unfinished); drawing the figures ...")
     figures = plot_env_curves(results, out)
     figures += plot_final_against(results, "budget", out)
     figures += plot_final_against(results, "demos", out)
     figures += plot_hon_curves(results, out)
     efficiency = query_efficiency(results)
     if efficiency:
-        figures.append(plot_query_efficiency(efficiency, out / "query-efficiency.png"))
+        figures.append(plot_query_efficiency(results, out / "query-efficiency.png"))
+    say(f"{len(figures)} figures; interquartile means with {reps:,} bootstrap resamples ...")
     scores = score_table(results, reps=reps)
     text = [
         f"# Sweep report: {root.name}",

@@ -32,7 +32,6 @@ starts afresh there (a run that failed before its first checkpoint does not
 refuse the corrected command).
 """
 
-from hoil.experiments.run.checkpoint import NOT_SAVED
 from hoil.experiments.run.config import (
     EVAL_SEED,
     DataConfig,
@@ -42,11 +41,10 @@ from hoil.experiments.run.config import (
     check_ppo_config,
 )
 from hoil.experiments.run.logs import SB3_WALL_TIME
-from hoil.experiments.run.run import Run
+from hoil.experiments.run.run import Run, default_run_folder
 
 __all__ = [
     "EVAL_SEED",
-    "NOT_SAVED",
     "SB3_WALL_TIME",
     "DataConfig",
     "EvaluationConfig",
@@ -54,4 +52,5 @@ __all__ = [
     "RunConfig",
     "ScheduleConfig",
     "check_ppo_config",
+    "default_run_folder",
 ]

@@ -32,10 +32,6 @@ from hoil.errors import HoilError
 from hoil.experiments.run.logs import check_logger_state
 from hoil.io import atomic_write, atomic_write_text
 
-NOT_SAVED = ["rollout_buffer_class", "rollout_buffer_kwargs"]
-"""The hook (and the env it reads keys from) stay out of saved models: a saved
-policy is a plain PPO that ``PPO.load`` reads without hoil's method objects."""
-
 
 def rng_state(generator: torch.Generator) -> dict[str, Any]:
     return {
@@ -101,7 +97,7 @@ def save_checkpoint(
         f"sb3-{tag}.pkl": pickle.dumps(log_state),
     }
     buffer = io.BytesIO()
-    model.save(buffer, exclude=NOT_SAVED)
+    model.save(buffer)
     files[f"model-{tag}.zip"] = buffer.getvalue()
     for name, data in files.items():
         atomic_write(ckpt / name, lambda handle, data=data: handle.write(data))

@@ -141,6 +141,29 @@ class RunConfig:
     def budget(self) -> Budget:
         return Budget(self.budget_ratio, self.max_queries)
 
+    @property
+    def queries(self) -> bool:
+        """Whether the method ever asks the oracle at this budget (if not, the budget
+        does not apply, and the run's name and titles carry none)."""
+        return make_method(self.method, self.method_options).will_query(self.budget)
+
+    @property
+    def name(self) -> str:
+        """``iwre-Hopper-v5-b0.25-seed0``; ``gail-Hopper-v5-seed0`` for a method
+        that never queries (the default run folder's name, and the figures' title)."""
+        env = load_split(self.env).name
+        if not self.queries:
+            return f"{self.method}-{env}-seed{self.seed}"
+        ratio = "inf" if math.isinf(self.budget_ratio) else f"{self.budget_ratio:g}"
+        return f"{self.method}-{env}-b{ratio}-seed{self.seed}"
+
+    @property
+    def title(self) -> str:
+        """The figures' title: method, env, budget (if it queries) and seed."""
+        env = load_split(self.env).name
+        budget = f", budget {self.budget_ratio:g}" if self.queries else ""
+        return f"{self.method} on {env}{budget}, seed {self.seed}"
+
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
         out["env"] = load_split(self.env).name

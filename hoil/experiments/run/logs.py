@@ -142,6 +142,29 @@ def configure_logger(
     return progress
 
 
+EVALUATION_PREFIXES = ("eval/", "oracle/", "diag/")
+"""The metrics row's numbers that go to SB3's logger after each evaluation (the
+method's ``disc/`` numbers and the oracle's already go after every rollout)."""
+
+
+def log_evaluation(model: Any, row: dict[str, Any]) -> None:
+    """A segment's evaluation into SB3's logger, as one row of its own at the
+    segment's step, so that TensorBoard (and ``progress.csv``) show ``eval/*``
+    beside ``train/*``. The numbers recorded but not yet written (the last update's
+    ``train/``, written with the next rollout) are set aside and put back: the
+    rollout rows stay as they were."""
+    logger = model.logger
+    pending = {name: dict(getattr(logger, name)) for name in LOGGER_DICTS}
+    for name in LOGGER_DICTS:
+        getattr(logger, name).clear()
+    for key, value in row.items():
+        if key.startswith(EVALUATION_PREFIXES) and isinstance(value, int | float):
+            logger.record(key, value)
+    logger.dump(step=model.num_timesteps)
+    for name in LOGGER_DICTS:
+        getattr(logger, name).update(pending[name])
+
+
 def logger_state(model: Any) -> dict[str, Any]:
     """What SB3's log needs to go on as if uninterrupted: the numbers recorded
     but not written yet (the last update's ``train/``), the episode buffers

@@ -28,9 +28,8 @@ from hoil.data.datasets import (
     load_zoo_policy,
 )
 from hoil.errors import HoilError
-from hoil.experiments.fidelity import evaluate_fidelity
+from hoil.experiments.fidelity import evaluate_fidelity, normalised_return
 from hoil.experiments.run.checkpoint import (
-    NOT_SAVED,
     load_checkpoint,
     one_line,
     read_state,
@@ -38,7 +37,12 @@ from hoil.experiments.run.checkpoint import (
     write_offline_state,
 )
 from hoil.experiments.run.config import EVAL_SEED, RunConfig
-from hoil.experiments.run.logs import configure_logger, logger_state, restore_logger_state
+from hoil.experiments.run.logs import (
+    configure_logger,
+    log_evaluation,
+    logger_state,
+    restore_logger_state,
+)
 from hoil.io import atomic_write_text
 from hoil.oracle import QueryOracle
 from hoil.splits import load_split
@@ -77,6 +81,9 @@ class Run:
         self.progress = None
         self._show_progress = progress
         self.split = load_split(config.env)
+        self.model: Any = None
+        """The learner (an SB3 PPO), once :meth:`train` has built it."""
+        self.rows: list[dict[str, Any]] = []
 
     # ------------------------------------------------------------------ setup
 
@@ -133,14 +140,23 @@ class Run:
         """Write ``config.json``; remove what an earlier try (of a run that never
         reached its first checkpoint) left, so that nothing stale sits beside it."""
         self.out.mkdir(parents=True, exist_ok=True)
-        for name in ("metrics.csv", "learning_curve.png", "hon.png", "policy.zip",
-                     "vecnormalize.pkl", "sb3/progress.csv"):  # fmt: skip
+        from hoil.experiments.plots import figure_paths
+
+        for name in ("metrics.csv", "policy.zip", "vecnormalize.pkl", "sb3/progress.csv"):
             (self.out / name).unlink(missing_ok=True)
+        for figure in ("learning_curve.png", "hon.png"):  # and their .pdf and .svg
+            for path in figure_paths(self.out / figure):
+                path.unlink(missing_ok=True)
         if (self.out / "sb3").is_dir():
             for events in (self.out / "sb3").glob("events.out.tfevents.*"):
                 events.unlink(missing_ok=True)
         record = {
             "config": self.config.to_dict(),
+            "schedule": {  # what the config's schedule becomes in whole rollouts
+                "trained_steps": self.trained_steps,
+                "segment_steps": 0 if self.method.offline else self.segment,
+                "segments": 0 if self.method.offline else self.n_segments,
+            },
             "command": " ".join(sys.argv),
             "versions": versions(),
             "runtime": runtime(),
@@ -178,7 +194,32 @@ class Run:
         self.rollout = c.ppo.n_steps * c.ppo.n_envs
         self.segment = -(-c.schedule.segment_steps // self.rollout) * self.rollout
         self.n_segments = -(-c.schedule.steps // self.segment)
+        if self.schedule_rounding() and not self.method.offline:
+            self.log(f"note: {self.schedule_rounding()}")
         self._pending_log: dict[str, Any] = {}
+
+    @property
+    def trained_steps(self) -> int:
+        """The env steps the run trains: ``schedule.steps`` rounded up to whole
+        segments of whole rollouts (0 for an offline method)."""
+        return 0 if self.method.offline else self.n_segments * self.segment
+
+    def schedule_rounding(self) -> str:
+        """What the rounding of the schedule changed, in words ("" if nothing)."""
+        c = self.config.schedule
+        parts = []
+        if self.segment != c.segment_steps:
+            parts.append(f"segments of {self.segment:,} steps (schedule.segment_steps "
+                         f"{c.segment_steps:,})")  # fmt: skip
+        if self.trained_steps != c.steps:
+            parts.append(f"{self.trained_steps:,} steps in all (schedule.steps {c.steps:,})")
+        if not parts:
+            return ""
+        return (
+            f"training {' and '.join(parts)}: whole segments of whole rollouts of "
+            f"{self.rollout:,} steps (ppo.n_envs {self.config.ppo.n_envs} x ppo.n_steps "
+            f"{self.config.ppo.n_steps})"
+        )
 
     def _configure_logger(self, state: dict[str, Any] | None) -> None:
         """SB3's logger into ``sb3/`` (see :func:`~hoil.experiments.run.logs.configure_logger`)."""
@@ -235,9 +276,9 @@ class Run:
             self.config.evaluation.max_steps,
             self.expert,
         )
-        if self.references:
-            low, high = self.references["random"], self.references["expert"]
-            row["eval/normalised"] = (row["eval/return_mean"] - low) / (high - low)
+        normalised = normalised_return(row["eval/return_mean"], self.references)
+        if normalised is not None:
+            row["eval/normalised"] = normalised
         if self.config.evaluation.diagnostics:
             from hoil.experiments.diagnostics import (
                 iwre_hon,
@@ -269,9 +310,11 @@ class Run:
         metrics so that an interrupted run has figures up to its last evaluation."""
         from hoil.experiments.plots import has_hon, plot_hon, plot_learning_curve
 
-        c = self.config
-        title = f"{c.method} on {self.split.name}, budget {c.budget_ratio:g}, seed {c.seed}"
-        plot_learning_curve(rows, self.out / "learning_curve.png", title, self.references or None)
+        title = self.config.title
+        plot_learning_curve(
+            rows, self.out / "learning_curve.png", title, self.references or None,
+            method=self.config.method,
+        )  # fmt: skip
         if has_hon(rows):
             plot_hon(rows, self.out / "hon.png", title)
 
@@ -289,19 +332,26 @@ class Run:
             "time/wall_s": round(time.monotonic() - started, 1),
         }
         self._write_metrics([row])
+        log_evaluation(self.model, row)
+        self.model.logger.close()
         self._save_policy()
         write_offline_state(self.out, row)
         self.log(f"{self.config.method} {self.split.name}: return {row['eval/return_mean']:.1f}")
         return [row]
 
     def train(self, resume: bool = False) -> list[dict[str, Any]]:
-        """Train to ``config.schedule.steps``; returns the metric rows.
+        """Train to ``config.schedule.steps``; returns the metric rows (also kept as
+        :attr:`rows`; :attr:`model` is the learner, an SB3 PPO).
 
         A folder that holds a checkpoint is continued only with ``resume=True``
         (so that a second run cannot silently mix into a first one). Everything is
         checked before anything is written (see the module docstring); a resume of
         a finished run writes nothing.
         """
+        self.rows = self._train(resume)
+        return self.rows
+
+    def _train(self, resume: bool) -> list[dict[str, Any]]:
         has_checkpoint = (self.out / "checkpoint" / "state.json").exists()
         if has_checkpoint and not resume:
             raise HoilError(f"{self.out}: holds a run; pass --resume to continue it")
@@ -351,8 +401,9 @@ class Run:
             }
             rows.append(row)
             self._write_metrics(rows)
+            log_evaluation(self.model, row)
             self._save_checkpoint(segment, rows)
-            self.log(
+            self._say(
                 f"{self.config.method} {self.split.name} seed {self.config.seed}: "
                 f"step {row['step']:>9,}  return {row['eval/return_mean']:9.1f}  "
                 f"queries {row['oracle/queries_used']:,}"
@@ -363,10 +414,26 @@ class Run:
         self._save_policy()
         return rows
 
+    def _say(self, line: str) -> None:
+        """A line of progress: above the bar while one shows (``tqdm.write``, so that
+        the line does not land on it), else to :attr:`log`."""
+        if self.progress is not None and self.log is print:
+            self.progress.write(line)
+        else:
+            self.log(line)
+
     def _save_policy(self) -> None:
         """The final policy (a plain SB3 PPO zip) and its observation normaliser."""
-        self.model.save(self.out / "policy.zip", exclude=NOT_SAVED)
+        self.model.save(self.out / "policy.zip")
         self.model.get_env().save(str(self.out / "vecnormalize.pkl"))
+
+
+def default_run_folder(config: RunConfig) -> Path:
+    """``<cache>/runs/<config.name>``: where ``hoil train`` (and :func:`hoil.train`)
+    put a run without an explicit folder."""
+    from hoil.paths import cache_dir
+
+    return cache_dir() / "runs" / config.name
 
 
 def _flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -14,14 +14,12 @@ file with the field names below as keys, and from flags, applied in that order.
 from __future__ import annotations
 
 import itertools
-import json
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from hoil.config import INTEGER, merged
+from hoil.config import INTEGER, merged, read_table_file
 from hoil.errors import HoilError
 
 _AXES = ("envs", "methods", "budget_ratios", "demos", "seeds")
@@ -90,22 +88,7 @@ class SweepGrid:
     def from_file(cls, path: Path, base: SweepGrid | None = None) -> tuple[SweepGrid, dict]:
         """``(grid, extra)`` from a ``.json`` or ``.toml`` file; ``extra`` holds its
         ``preset`` and ``scale`` keys (applied by the caller before the file's own)."""
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as err:
-            raise HoilError(f"{path}: cannot read the sweep config ({err.strerror})") from None
-        try:
-            if path.suffix == ".toml":
-                raw = tomllib.loads(text, parse_float=_finite_float)
-            else:
-                raw = json.loads(text, parse_float=_finite_float, parse_constant=_no_constant)
-        except (ValueError, tomllib.TOMLDecodeError) as err:
-            raise HoilError(
-                f"{path}: not valid {path.suffix.lstrip('.') or 'JSON'} ({err})"
-            ) from None
-        if not isinstance(raw, dict):
-            raise HoilError(f"{path}: expected a table of grid keys")
+        raw = read_table_file(path, "sweep config", "grid keys")
         extra = {k: raw.pop(k) for k in ("preset", "scale") if k in raw}
         return (base or cls()).updated(raw, str(path)), extra
 
@@ -244,18 +227,6 @@ def _budget(value: Any, where: str) -> float:
         return Budget.parse(value).ratio
     except HoilError as err:
         raise HoilError(f"{where}: {err}") from None
-
-
-def _finite_float(text: str) -> float:
-    """A config file's number, refused where a float cannot hold it (``1e309`` is not ``inf``)."""
-    value = float(text)
-    if math.isinf(value):
-        raise ValueError(f"number {text} is too large for a float (write 'inf' if you mean it)")
-    return value
-
-
-def _no_constant(text: str) -> float:
-    raise ValueError(f"{text} is not a number a config may hold (write 'inf' as a string)")
 
 
 def _positive(value: Any, where: str) -> int:
