@@ -1,15 +1,20 @@
-"""An ablation side by side: each change turned off alone, against the defaults.
+"""An ablation side by side: each change turned off (or on) alone, against the defaults.
 
     python benchmarks/ablation.py --name ablation-hopper-300k \\
         --default sweeps/hopper-300k \\
         --off reward=sweeps/hopper-300k-paper-reward \\
         --off normalizer_from_pi1=sweeps/ablation-normalizer-from-pi1 ...
+    python benchmarks/ablation.py --name warm-start-hopper-512k --step 512000 \\
+        --default sweeps/hopper-1M --on warm_start=sweeps/warmstart-512k
 
 Each folder is a sweep folder (``hoil sweep --out``); the runs are matched by
 (env, method, budget, demos, seed). For every method and every ablation, the
 table gives the final normalised return, episode length, x distance and
 expert-action error beside the defaults' (one row per ablation, the change in
-normalised return as a difference). Writes ``benchmarks/results/<name>/README.md``
+normalised return as a difference), then each setting's means over seeds.
+``--step N`` compares the rows at env step N (a longer default run's evaluation at
+the step where a shorter ablation ended: segments repeat exactly) instead of the
+final rows. Writes ``benchmarks/results/<name>/README.md``
 with the command, the runs' hoil revisions, the machine and the date.
 """
 
@@ -37,34 +42,63 @@ def _runs(folder: Path) -> dict[tuple, RunResult]:
     return {(*r.cell, r.config["seed"]): r for r in collect_runs(folder)}
 
 
-def _cell(run: RunResult | None, key: str, spec: str) -> str:
-    if run is None or key not in run.rows[-1]:
+def _row(run: RunResult | None, step: int | None) -> dict[str, float] | None:
+    """The run's final row, or its row at env step ``step`` (``None`` if it has none)."""
+    if run is None:
+        return None
+    if step is None:
+        return run.rows[-1]
+    return next((row for row in run.rows if row.get("step") == step), None)
+
+
+def _cell(row: dict[str, float] | None, key: str, spec: str) -> str:
+    if row is None or key not in row:
         return "-"
-    return format(run.rows[-1][key], spec)
+    return format(row[key], spec)
 
 
-def table(default: Path, ablations: list[tuple[str, Path]]) -> tuple[str, set[str]]:
-    """The markdown table and the hoil revisions of the runs in it."""
+def _means(rows: list[dict[str, float]]) -> str:
+    cells = []
+    for key, _, spec in COLUMNS:
+        values = [row[key] for row in rows if key in row]
+        cells.append(format(sum(values) / len(values), spec) if values else "-")
+    return " | ".join(cells)
+
+
+def table(
+    default: Path, ablations: list[tuple[str, Path]], step: int | None = None
+) -> tuple[str, set[str]]:
+    """The markdown tables (per seed, then means over seeds) and the runs' hoil revisions."""
     base = _runs(default)
     offs = [(name, _runs(folder)) for name, folder in ablations]
     header = "| method | seed | setting | " + " | ".join(c for _, c, _ in COLUMNS) + " | change |"
     lines = [header, "|" + " --- |" * (len(COLUMNS) + 4)]
     revisions: set[str] = set()
+    pooled: dict[tuple[str, str], list[dict[str, float]]] = {}
     methods = sorted({key for _, runs in offs for key in runs} & set(base))
     for key in methods:
         method, seed = key[1], key[4]
-        reference = base[key]
-        revisions.add(reference.revision or "?")
+        reference = _row(base[key], step)
+        if reference is None:
+            continue
+        revisions.add(base[key].revision or "?")
+        pooled.setdefault((method, "defaults"), []).append(reference)
         values = " | ".join(_cell(reference, k, spec) for k, _, spec in COLUMNS)
         lines.append(f"| {method} | {seed} | defaults | {values} | |")
         for name, runs in offs:
-            run = runs.get(key)
-            if run is None:
+            row = _row(runs.get(key), step)
+            if row is None:
                 continue
-            revisions.add(run.revision or "?")
-            values = " | ".join(_cell(run, k, spec) for k, _, spec in COLUMNS)
-            change = run.final() - reference.final()
-            lines.append(f"| {method} | {seed} | {name} off | {values} | {change:+.3f} |")
+            revisions.add(runs[key].revision or "?")
+            pooled.setdefault((method, name), []).append(row)
+            values = " | ".join(_cell(row, k, spec) for k, _, spec in COLUMNS)
+            change = row["eval/normalised"] - reference["eval/normalised"]
+            lines.append(f"| {method} | {seed} | {name} | {values} | {change:+.3f} |")
+    lines += ["", "Means over seeds:", "",
+              "| method | setting | seeds | " + " | ".join(c for _, c, _ in COLUMNS) + " |",
+              "|" + " --- |" * (len(COLUMNS) + 3)]  # fmt: skip
+    for (method, name), rows in sorted(pooled.items()):
+        lines.append(f"| {method} | {name} | {len(rows)} | {_means(rows)} |")
     return "\n".join(lines) + "\n", revisions
 
 
@@ -73,17 +107,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--name", required=True, help="benchmarks/results/<name>/")
     parser.add_argument("--default", type=Path, required=True, help="the defaults' sweep folder")
     parser.add_argument("--off", action="append", default=[], metavar="NAME=FOLDER",
-                        help="an ablation's sweep folder (repeatable)")  # fmt: skip
+                        help="the sweep folder of a change turned off (repeatable)")  # fmt: skip
+    parser.add_argument("--on", action="append", default=[], metavar="NAME=FOLDER",
+                        help="the sweep folder of a change turned on (repeatable)")  # fmt: skip
+    parser.add_argument("--step", type=int, default=None,
+                        help="compare the rows at this env step (default: final rows)")  # fmt: skip
     args = parser.parse_args(argv)
     ablations = []
-    for item in args.off:
-        name, sep, folder = item.partition("=")
-        if not sep:
-            parser.error(f"--off expects NAME=FOLDER, got {item!r}")
-        ablations.append((name, Path(folder)))
+    for flag, items in (("off", args.off), ("on", args.on)):
+        for item in items:
+            name, sep, folder = item.partition("=")
+            if not sep:
+                parser.error(f"--{flag} expects NAME=FOLDER, got {item!r}")
+            ablations.append((f"{name} {flag}", Path(folder)))
     if not re.fullmatch(r"[A-Za-z0-9][-A-Za-z0-9_.]*", args.name):
         parser.error(f"--name is a folder name under benchmarks/results, got {args.name!r}")
-    text, revisions = table(args.default, ablations)
+    text, revisions = table(args.default, ablations, args.step)
     machine = runtime()
     out = Path(__file__).parent / "results" / args.name
     out.mkdir(parents=True, exist_ok=True)
@@ -93,7 +132,9 @@ def main(argv: list[str] | None = None) -> int:
         r"(/[^\s=/]+)+/([^\s=/]+/[^\s=/]+)", r"\2", " ".join(words)
     )
     report = (
-        f"# {args.name}\n\n{text}\n"
+        f"# {args.name}\n\n"
+        + (f"Rows at env step {args.step:,}.\n\n" if args.step is not None else "")
+        + f"{text}\n"
         f"- Command: `{command}`\n"
         f"- Runs' hoil revisions: {', '.join(sorted(revisions))}\n"
         f"- Machine: {machine['cpu']}, {machine['cpu_count']} cores, no GPU used; "
