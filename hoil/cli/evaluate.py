@@ -9,14 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hoil.cli.parsing import _threads
-
-
-def _episodes(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
+from hoil.cli.parsing import _positive_int, _threads
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -25,7 +18,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         "eval", help="a run's final policy on the true env (learner view); --video films it"
     )
     evaluate.add_argument("run", type=Path, metavar="RUN_DIR", help="a run folder (hoil train)")
-    evaluate.add_argument("--episodes", type=_episodes, default=None,
+    evaluate.add_argument("--episodes", type=_positive_int, default=None,
                           help="episodes (default: the run's evaluation episodes)")  # fmt: skip
     evaluate.add_argument(
         "--deterministic",
@@ -34,7 +27,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="the policy's mean action, as the run's evaluation (default); "
         "--no-deterministic samples",
     )
-    evaluate.add_argument("--max-steps", type=_episodes, default=None,
+    evaluate.add_argument("--max-steps", type=_positive_int, default=None,
                           help="cap on an episode's steps (default: the run's)")  # fmt: skip
     evaluate.add_argument(
         "--video",

@@ -66,12 +66,13 @@ def option_rows(config: Any, prefix: str = "") -> list[tuple[str, Any, str]]:
 
 
 def _summary(name: str) -> str:
+    from hoil.algorithms.adversarial import Adversarial
     from hoil.algorithms.registry import make_method
     from hoil.oracle import Budget
 
     method = make_method(name)
     doc = (inspect.getdoc(type(method)) or "").split("\n")[0]
-    if getattr(method, "config", None) is not None and type(method).__name__ == "Adversarial":
+    if isinstance(method, Adversarial):
         c = method.config
         doc = (f"the adversarial loop: importance weights {'on' if c.importance_weights else 'off'}"
                f", rejection {'on' if c.rejection else 'off'}, queries {c.strategy}")  # fmt: skip

@@ -194,8 +194,9 @@ class Run:
         self.rollout = c.ppo.n_steps * c.ppo.n_envs
         self.segment = -(-c.schedule.segment_steps // self.rollout) * self.rollout
         self.n_segments = -(-c.schedule.steps // self.segment)
-        if self.schedule_rounding() and not self.method.offline:
-            self.log(f"note: {self.schedule_rounding()}")
+        rounding = self.schedule_rounding()
+        if rounding and not self.method.offline:
+            self.log(f"note: {rounding}")
         self._pending_log: dict[str, Any] = {}
 
     @property
