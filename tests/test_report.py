@@ -148,6 +148,28 @@ def test_scores_json_has_one_row_per_finished_run(sweep: Path) -> None:
     assert {r["final_return"] for r in rows} == {r.final("eval/return_mean") for r in finished}
 
 
+def test_probability_of_improvement_matches_the_hand_computation(sweep: Path) -> None:
+    assert main(["report", str(sweep), "--reps", "500"]) == 0
+    rows = json.loads((sweep / "comparisons.json").read_text())
+    hopper = [r for r in rows if (r["env"], r["budget"], r["demos"]) == ("Hopper-v5", 0.25, 20)]
+    assert [r["method"] for r in hopper] == ["iwre", "gail-rand"]  # gama unfinished
+    iwre, gail_rand = hopper
+    assert iwre["iqm"] == pytest.approx(0.4) and "p_improvement" not in iwre  # (0.3 + 0.5) / 2
+    # By hand: iwre's 0.1, 0.9, 0.3, 0.5 against gail-rand's four 0.1s: 12 pairs above,
+    # 4 ties at 0.1 counting one half each, so P = (12 + 2) / 16
+    assert gail_rand["p_improvement"] == pytest.approx(14 / 16)
+    assert gail_rand["p_low"] <= 14 / 16 <= gail_rand["p_high"] and gail_rand["p_low"] < 0.875
+    assert gail_rand["best_baseline"] and not iwre["best_baseline"]
+    swimmer = [r for r in rows if r["env"] == "Swimmer-v5"]
+    assert [r["method"] for r in swimmer] == ["iwre"]  # nothing to set it against
+    report = (sweep / "report.md").read_text()
+    assert "| gail-rand (best baseline) | 4 | 0.100 | [0.100, 0.100] | 0.88 |" in report
+    assert main(["report", str(sweep), "--method", "gail-rand", "--reps", "200"]) == 0
+    rows = json.loads((sweep / "comparisons.json").read_text())
+    firsts = {r["method"] for r in rows if "p_improvement" not in r}
+    assert firsts == {"gail-rand"} and len(rows) == 1 + 2 + 1  # iwre at budget 0.25 only
+
+
 def test_report_out_folder_and_errors(sweep: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "elsewhere"
     assert main(["report", str(sweep), "--out", str(out), "--reps", "200"]) == 0

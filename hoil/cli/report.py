@@ -1,7 +1,8 @@
 """``hoil report``: a sweep's figures, report.md and IQM table with bootstrap
 confidence intervals (rliable), from its run folders.
 
-    hoil report SWEEP_DIR [--out DIR]     figures, report.md, IQM table (rliable)
+    hoil report SWEEP_DIR [--out DIR] [--method iwre]
+        figures, report.md, IQM table (rliable), METHOD against the others env by env
 """
 
 from __future__ import annotations
@@ -21,12 +22,28 @@ def register(commands: argparse._SubParsersAction) -> None:
     report.add_argument("--out", type=Path, help="folder for the report (default: sweep_dir)")
     report.add_argument("--reps", type=_reps, default=10_000,
                         help="bootstrap resamples of the confidence intervals")  # fmt: skip
+    report.add_argument("--method", type=_method_name, default="iwre",
+                        help="the method set against every other, env by env, with "
+                             "rliable's probability of improvement (default: iwre)")  # fmt: skip
     report.set_defaults(func=_cmd_report)
 
 
 def _cmd_report(args: argparse.Namespace) -> None:
     from hoil.experiments.results.report import write_report
 
-    written = write_report(args.sweep_dir, args.out, reps=args.reps, log=print)
-    report, scores, *figures = written
-    print(f"report: {report}, with {scores.name} and {len(figures)} figure(s) beside it")
+    written = write_report(args.sweep_dir, args.out, reps=args.reps, log=print, method=args.method)
+    report, scores, comparisons, *figures = written
+    print(
+        f"report: {report}, with {scores.name}, {comparisons.name} and {len(figures)} "
+        "figure(s) beside it"
+    )
+
+
+def _method_name(value: str) -> str:
+    from hoil.algorithms.registry import METHODS
+
+    if value not in METHODS:
+        raise argparse.ArgumentTypeError(
+            f"unknown method {value!r}; known: {', '.join(sorted(METHODS))}"
+        )
+    return value

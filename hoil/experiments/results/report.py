@@ -15,6 +15,7 @@ from pathlib import Path
 
 from hoil.errors import HoilError
 from hoil.experiments.results.collect import collect_runs, group_by
+from hoil.experiments.results.comparisons import comparisons_markdown, env_comparisons
 from hoil.experiments.results.figures import (
     plot_env_curves,
     plot_final_against,
@@ -37,11 +38,13 @@ def write_report(
     out: Path | None = None,
     reps: int = 10_000,
     log: Callable[[str], None] | None = None,
+    method: str = "iwre",
 ) -> list[Path]:
-    """``report.md``, ``scores.json`` (one row per run) and the figures of the runs
-    under ``root`` (a sweep folder), written into ``out`` (default ``root``); returns
-    their paths, report first. ``log`` (e.g. ``print``) is told each step as it starts.
-    Only finished runs count; the report says how many unfinished ones it left out."""
+    """``report.md``, ``scores.json`` (one row per run), ``comparisons.json`` (``method``
+    against the others, env by env) and the figures of the runs under ``root`` (a
+    sweep folder), written into ``out`` (default ``root``); returns their paths,
+    report first. ``log`` (e.g. ``print``) is told each step as it starts. Only
+    finished runs count; the report says how many unfinished ones it left out."""
     say = log or (lambda line: None)
     root = Path(root)
     out = Path(out) if out is not None else root
@@ -65,6 +68,7 @@ def write_report(
         figures.append(plot_query_efficiency(results, out / "query-efficiency.png"))
     say(f"{len(figures)} figures; interquartile means with {reps:,} bootstrap resamples ...")
     scores = score_table(results, reps=reps)
+    against = env_comparisons(results, method=method, reps=reps)
     text = [
         f"# Sweep report: {root.name}",
         "",
@@ -80,6 +84,9 @@ def write_report(
         scores_markdown(scores, reps)
         if scores
         else "No run has a normalised score (no zoo card).\n",
+        f"## {method} against every other method, env by env",
+        "",
+        comparisons_markdown(against, method, reps),
         "## Final results per cell",
         "",
         "Means over seeds of the final evaluation. Length, x distance and expert-action "
@@ -112,4 +119,6 @@ def write_report(
     atomic_write_text(report, "\n".join(text))
     scores_path = out / "scores.json"
     atomic_write_text(scores_path, json.dumps(run_scores(results), indent=1) + "\n")
-    return [report, scores_path, *figures]
+    comparisons_path = out / "comparisons.json"
+    atomic_write_text(comparisons_path, json.dumps(against, indent=1) + "\n")
+    return [report, scores_path, comparisons_path, *figures]
