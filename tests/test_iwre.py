@@ -69,6 +69,21 @@ def test_iwre_queries_by_the_rejection_rule_within_budget(tmp_path: Path) -> Non
     assert oracle["oracle/queries_used"] > 0  # some samples passed D_w2 > .5 and g2 > .5
 
 
+def test_the_fill_strategy_spends_every_query_released_and_the_paper_rule_fewer(
+    tmp_path: Path,
+) -> None:
+    demos, evolving = _data(tmp_path)
+    config = AdversarialConfig(rejection_pretrain_steps=50, bc_steps=50, buffer_size=100)
+    used = {}
+    for strategy in ("rejection-guided", "rejection-guided-fill"):
+        method = Adversarial(replace(config, strategy=strategy))
+        _, _, oracle = _train(method, demos, evolving, Budget(1.0))  # every sample released
+        used[strategy] = oracle["oracle/queries_used"]
+        assert oracle["oracle/queries_allowed"] == 1024
+    assert used["rejection-guided-fill"] == 1024
+    assert 0 < used["rejection-guided"] < 1024  # not every sample passes both thresholds
+
+
 def test_the_selective_update_of_d_w2_runs_when_g2_does_and_moves_d_w2(tmp_path: Path) -> None:
     """``d2_selective_update``: Eq. 17's risk on the queried samples also trains D_w2,
     each time g2's buffer has refilled; off, D_w2 never sees that risk."""

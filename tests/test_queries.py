@@ -32,6 +32,17 @@ def test_rejection_guided_takes_predicted_latent_demonstrations_best_first() -> 
         rule(_candidates()._replace(g2=None), 1, G)
 
 
+def test_rejection_guided_fill_spends_the_rest_of_the_budget_best_first() -> None:
+    rule = get_strategy("rejection-guided-fill")
+    # the paper's rule first: 0, 5, 1, 4; then the others by d2 * g2: 2 (.36), 3 (.32)
+    assert rule(_candidates(), 10, G).tolist() == [0, 5, 1, 4, 2, 3]
+    assert rule(_candidates(), 5, G).tolist() == [0, 5, 1, 4, 2]  # the budget binds
+    assert rule(_candidates(), 2, G).tolist() == [0, 5]  # the paper's picks come first
+    assert rule(_candidates(revealed=[0, 2]), 10, G).tolist() == [5, 1, 4, 3]
+    with pytest.raises(HoilError, match="need D_w2 and a rejection model"):
+        rule(_candidates()._replace(g2=None), 1, G)
+
+
 def test_lowest_margin_prefers_the_uncertain() -> None:
     rule = get_strategy("lowest-margin")
     # |d2 - .5| = .05, .1, .1 (a tie: the earlier sample first)
@@ -65,7 +76,9 @@ def test_every_takes_all_unrevealed_in_rollout_order_within_the_budget() -> None
     assert rule(_candidates()._replace(d2=None), 3, G).tolist() == [0, 1, 2]  # needs no scores
 
 
-@pytest.mark.parametrize("name", ["rejection-guided", "lowest-margin", "domain-confident"])
+@pytest.mark.parametrize(
+    "name", ["rejection-guided", "rejection-guided-fill", "lowest-margin", "domain-confident"]
+)
 def test_a_scoring_strategy_without_d2_is_a_one_line_error(name: str) -> None:
     with pytest.raises(HoilError, match="D_w2"):
         get_strategy(name)(_candidates()._replace(d2=None), 1, G)

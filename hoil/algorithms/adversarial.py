@@ -57,7 +57,7 @@ from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.options import check_option_ranges
-from hoil.algorithms.queries import STRATEGIES, Querier
+from hoil.algorithms.queries import REJECTION_STRATEGIES, STRATEGIES, Querier
 from hoil.algorithms.rejection import H, Labeller, RejectionModel, three_way_labels
 from hoil.algorithms.rewards import AbsorbingState, RewardConfig, learned_reward, terminal_weight
 from hoil.algorithms.rollout import RolloutBatch, current_obs
@@ -215,11 +215,11 @@ class Adversarial(Method):
         )
         if (
             self.will_query(context.oracle.budget)
-            and c.strategy == "rejection-guided"
+            and c.strategy in REJECTION_STRATEGIES
             and (not c.rejection)
         ):
             raise HoilError(
-                f"{self.name}: rejection-guided queries need the rejection models; "
+                f"{self.name}: {c.strategy} queries need the rejection models; "
                 "set rejection=true or choose another strategy"
             )
         # raw o_L: each use normalises them with the policy's current statistics

@@ -11,7 +11,9 @@ lines registered under a name::
         return top(c, c.d2, budget)
 
 Shipped: ``none``, ``every`` (LBC), ``random`` (GAIL-Rand, IW-Rand), ``rejection-guided``
-(IWRE: ``D_w2 > 0.5`` and ``g2 > 0.5``, highest ``D_w2 * g2`` first),
+(IWRE, the paper's rule: ``D_w2 > 0.5`` and ``g2 > 0.5``, highest ``D_w2 * g2`` first),
+``rejection-guided-fill`` (the paper's rule, then the rest of the released budget on
+the other samples of highest ``D_w2 * g2``: a budget that binds),
 ``lowest-margin`` (``|D_w2 - 0.5|`` smallest first: the samples D_w2 is least sure
 of) and ``domain-confident`` (TPIL, GAMA: samples whose domain is still recognised,
 ``domain > 0.5``, lowest ``D_w2`` first).
@@ -127,6 +129,27 @@ def rejection_guided(
         raise HoilError("rejection-guided queries need D_w2 and a rejection model g2")
     eligible = (candidates.d2 > 0.5) & (candidates.g2 > 0.5)
     return top(candidates, candidates.d2 * candidates.g2, budget, eligible)
+
+
+@register("rejection-guided-fill")
+def rejection_guided_fill(
+    candidates: Candidates, budget: float, generator: torch.Generator
+) -> np.ndarray:
+    """IWRE's rule, then the budget it leaves: the predicted latent demonstrations
+    first (as ``rejection-guided``), then the other unrevealed samples, highest
+    ``D_w2 * g2`` first, until the released budget is spent. The paper's rule asks
+    only for the first group, so on Hopper it left 43-65% of a 0.25 budget unspent
+    and its runs at 0.25 and 0.5 are the same; this one spends what is released."""
+    first = rejection_guided(candidates, budget, generator)
+    others = np.ones(len(candidates.keys), dtype=bool)
+    others[first] = False
+    assert candidates.d2 is not None and candidates.g2 is not None  # checked by the rule
+    rest = top(candidates, candidates.d2 * candidates.g2, budget - len(first), others)
+    return np.concatenate([first, rest])
+
+
+REJECTION_STRATEGIES = frozenset({"rejection-guided", "rejection-guided-fill"})
+"""The strategies that read the rejection model g2 (a method needs one to use them)."""
 
 
 @register("lowest-margin")
