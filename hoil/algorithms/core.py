@@ -178,6 +178,7 @@ def build_learner(
     ``oracle`` is the run's oracle (a new one of ``budget`` if ``None``); the
     caller keeps it (for checkpoints), the method gets only ``oracle.access``.
     """
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import VecNormalize
 
     split = load_split(split)
@@ -225,6 +226,9 @@ def build_learner(
         else {"hook": hook, "keys_source": hidden},
         **{**ppo.ppo_kwargs(), **method.ppo_overrides},
     )
+    # a silent logger until a run sets its own: without one, every learn() makes SB3
+    # configure its default, an empty folder in the temp dir (hundreds, over the tests)
+    model.set_logger(Logger(folder=None, output_formats=[]))
     context.policy = model.policy
     if norm_obs and ppo.normalizer_from_pi1 and not method.uses_true_reward:
         data = evolving.learner_observations.reshape(len(evolving), -1).astype(np.float64)
