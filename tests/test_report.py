@@ -100,6 +100,27 @@ def test_iqm_and_ci_match_the_hand_computation(sweep: Path) -> None:
     assert ("gama", 0.25, 20) not in rows  # unfinished runs are left out
 
 
+def test_the_intervals_repeat_for_one_seed_and_leave_numpy_alone(sweep: Path) -> None:
+    """rliable draws its resamples from NumPy's global generator whatever seed it is
+    given; hoil seeds that for the call (a 3-run IQM's CI once came out 0.133, then 0.1)."""
+    from hoil.experiments.results.comparisons import env_comparisons
+
+    results = collect_runs(sweep)
+    np.random.seed(7)
+    expected_next = np.random.random()
+    np.random.seed(7)
+    first = score_table(results, reps=300), env_comparisons(results, reps=300)
+    assert np.random.random() == expected_next  # the caller's stream is undisturbed
+    np.random.random(5)  # a different global state: the same intervals all the same
+    assert (score_table(results, reps=300), env_comparisons(results, reps=300)) == first
+    def iwre_ci(seed: int) -> tuple[float, float]:
+        (row,) = [r for r in score_table(results, reps=300, seed=seed)
+                  if (r["method"], r["demos"]) == ("iwre", 20)]  # fmt: skip
+        return row["iqm_low"], row["iqm_high"]
+
+    assert len({iwre_ci(seed) for seed in range(4)}) > 1  # the seed does reach the draws
+
+
 def test_trapezoid_area() -> None:
     assert trapezoid_area([0.5, 0.0, 0.25], [400.0, 100.0, 200.0]) == pytest.approx(AREA)
     assert trapezoid_area([0.0, 1.0], [2.0, 2.0]) == pytest.approx(2.0)
@@ -141,7 +162,7 @@ def test_scores_json_has_one_row_per_finished_run(sweep: Path) -> None:
     assert len(rows) == len(finished) > 0
     keys = {"env", "method", "budget_ratio", "demos", "seed", "steps", "final_normalised",
             "final_return", "length_mean", "forward_distance", "expert_action_error",
-            "queries_used", "revision"}  # fmt: skip
+            "queries_used", "expert", "revision"}  # fmt: skip
     assert all(set(row) == keys for row in rows)
     by_cell = {(r["env"], r["method"], r["budget_ratio"], r["demos"], r["seed"]) for r in rows}
     assert len(by_cell) == len(rows)  # one row per run

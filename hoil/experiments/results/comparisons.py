@@ -8,13 +8,13 @@ bootstrap CI, and ``P(method > other)``, the probability that a run of ``method`
 scores above a run of the other (Agarwal et al. 2021; Mann-Whitney's U over
 ``runs_x * runs_y``), with its 95% CI. The best baseline is the other method of
 highest IQM among those that learn without the true reward: PPO-L's reward is the
-env's own, so it is a reference, not a baseline.
+env's own, so it is a reference, not a baseline. :func:`compare_cells` does the
+same from scores alone, e.g. a committed ``scores.json`` (:func:`cells_from_scores`).
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from collections import defaultdict
 from collections.abc import Sequence
 from typing import Any
@@ -32,6 +32,31 @@ def _learns_true_reward(method: str) -> bool:
         return False
 
 
+ScoreCells = dict[tuple[str, float, int], dict[str, list[float]]]
+"""Final scores by (env, budget ratio, demonstrations), then by method: one per run."""
+
+
+def cells_from_runs(results: Sequence[RunResult], key: str = "eval/normalised") -> ScoreCells:
+    """The final ``key`` of every finished run with one, by cell and method."""
+    cells: ScoreCells = defaultdict(dict)
+    for (env, name, budget, demos), runs in group_by(results).items():
+        scores = [r.final(key) for r in runs if key in r.rows[-1]]
+        scores = [s for s in scores if not math.isnan(s)]
+        if scores:
+            cells[(env, budget, demos)][name] = scores
+    return dict(cells)
+
+
+def cells_from_scores(rows: Sequence[dict[str, Any]]) -> ScoreCells:
+    """The same from ``scores.json`` rows (``final_normalised``; ``None`` left out)."""
+    cells: ScoreCells = defaultdict(lambda: defaultdict(list))
+    for row in sorted(rows, key=lambda r: r["seed"]):
+        if row.get("final_normalised") is not None:
+            cell = (row["env"], float(row["budget_ratio"]), int(row["demos"] or 0))
+            cells[cell][row["method"]].append(float(row["final_normalised"]))
+    return {cell: dict(by_method) for cell, by_method in cells.items()}
+
+
 def env_comparisons(
     results: Sequence[RunResult],
     method: str = "iwre",
@@ -39,46 +64,39 @@ def env_comparisons(
     reps: int = 10_000,
     seed: int = 0,
 ) -> list[dict[str, Any]]:
-    """Per (env, budget, demos) in which ``method`` has runs, one row per method of
+    """:func:`compare_cells` on the final ``key`` of the finished runs ``results``."""
+    return compare_cells(cells_from_runs(results, key), method, reps, seed)
+
+
+def compare_cells(
+    cells: ScoreCells, method: str = "iwre", reps: int = 10_000, seed: int = 0
+) -> list[dict[str, Any]]:
+    """Per (env, budget, demos) in which ``method`` has scores, one row per method of
     that cell (``method`` first, then by IQM, highest first) with ``env``, ``budget``,
     ``demos``, ``method``, ``runs``, ``iqm``, ``iqm_low``, ``iqm_high``, ``true_reward``,
     ``best_baseline`` and, for the others, ``p_improvement`` (P(``method`` > it)),
-    ``p_low`` and ``p_high``; ``reps`` bootstrap resamples, seeded. Runs without
-    ``key`` (no zoo card) are left out; an empty list if ``method`` has none."""
+    ``p_low`` and ``p_high``; ``reps`` bootstrap resamples, seeded. An empty list if
+    ``method`` has no scores."""
     import numpy as np
-    from rliable import library as rly
     from rliable import metrics
 
-    cells: dict[tuple[str, float, int], dict[str, np.ndarray]] = defaultdict(dict)
-    for (env, name, budget, demos), runs in group_by(results).items():
-        scores = [r.final(key) for r in runs if key in r.rows[-1]]
-        scores = [s for s in scores if not math.isnan(s)]
-        if scores:
-            cells[(env, budget, demos)][name] = np.array(scores, dtype=np.float64)[:, None]
+    from hoil.experiments.results.intervals import interval_estimates
+
     rows: list[dict[str, Any]] = []
-    for (env, budget, demos), by_method in sorted(cells.items()):
-        if method not in by_method:
+    for (env, budget, demos), scores_of in sorted(cells.items()):
+        if method not in scores_of:
             continue
+        by_method = {name: np.array(s, dtype=np.float64)[:, None] for name, s in scores_of.items()}
         ours = by_method[method]
         pairs = {name: [ours, theirs] for name, theirs in by_method.items() if name != method}
-        with warnings.catch_warnings():  # arch deprecates the RandomState rliable passes
-            warnings.simplefilter("ignore", FutureWarning)
-            iqm, iqm_ci = rly.get_interval_estimates(
-                dict(by_method),
-                lambda x: np.array([metrics.aggregate_iqm(x)]),
-                reps=reps,
-                random_state=np.random.RandomState(seed),
-            )
-            p, p_ci = (
-                rly.get_interval_estimates(
-                    pairs,
-                    metrics.probability_of_improvement,
-                    reps=reps,
-                    random_state=np.random.RandomState(seed),
-                )
-                if pairs
-                else ({}, {})
-            )
+        iqm, iqm_ci = interval_estimates(
+            dict(by_method), lambda x: np.array([metrics.aggregate_iqm(x)]), reps, seed
+        )
+        p, p_ci = (
+            interval_estimates(pairs, metrics.probability_of_improvement, reps, seed)
+            if pairs
+            else ({}, {})
+        )
         cell = []
         for name, scores in by_method.items():
             row: dict[str, Any] = {

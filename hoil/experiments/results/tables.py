@@ -6,7 +6,6 @@ from __future__ import annotations
 import itertools
 import math
 import statistics
-import warnings
 from collections import defaultdict
 from collections.abc import Sequence
 from typing import Any
@@ -58,8 +57,9 @@ def score_table(
     the fewest seeds any of the algorithm's envs has (rliable's score matrix is
     runs x tasks). Runs without ``key`` (no zoo card) are left out."""
     import numpy as np
-    from rliable import library as rly
     from rliable import metrics
+
+    from hoil.experiments.results.intervals import interval_estimates
 
     per_algorithm: dict[tuple[str, float, int], dict[str, list[float]]] = defaultdict(dict)
     for (env, method, budget, demos), runs in group_by(results).items():
@@ -76,11 +76,7 @@ def score_table(
         def aggregates(x: np.ndarray) -> np.ndarray:
             return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)])
 
-        with warnings.catch_warnings():  # arch deprecates the RandomState rliable passes
-            warnings.simplefilter("ignore", FutureWarning)
-            point, interval = rly.get_interval_estimates(
-                {"a": matrix}, aggregates, reps=reps, random_state=np.random.RandomState(seed)
-            )
+        point, interval = interval_estimates({"a": matrix}, aggregates, reps, seed)
         rows.append(
             {
                 "method": method,
@@ -203,8 +199,9 @@ def references_markdown(envs: Sequence[str]) -> str:
 
 def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
     """One row per run for ``scores.json``: its cell, seed and steps, the final
-    evaluation's return, normalised score and fidelity numbers, the queries it used
-    and the hoil revision that trained it (``None`` where a number was not logged)."""
+    evaluation's return, normalised score and fidelity numbers, the queries it used,
+    the expert whose return is 1 on the normalised scale, and the hoil revision that
+    trained it (``None`` where a number was not logged)."""
 
     def final(r: RunResult, key: str) -> float | None:
         value = r.rows[-1].get(key) if r.rows else None
@@ -224,6 +221,7 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
             "forward_distance": final(r, "eval/forward_distance"),
             "expert_action_error": final(r, "eval/expert_action_error"),
             "queries_used": final(r, "oracle/queries_used"),
+            "expert": r.setting("data.expert") or "expert",
             "revision": r.revision,
         }
         for r in results

@@ -1,0 +1,190 @@
+"""The README's measured results, regenerated from the committed ``scores.json`` files.
+
+    python benchmarks/status.py                 # rewrites the README's results block
+    python benchmarks/status.py --check         # exit 1 if the README is out of date
+
+Every ``benchmarks/results/<name>/scores.json`` (written by ``hoil report``) becomes
+one section of the block between the README's ``<!-- results:begin -->`` and
+``<!-- results:end -->`` markers: per env, budget and number of demonstrations,
+each method's IQM of the final normalised return with its 95% bootstrap CI,
+rliable's probability that IWRE ends above it, and the means of what the
+policies do (episode length, x distance, expert-action error, queries used),
+with the references (stand still, pi_1, random, the expert) on the same scale.
+Beside each ``scores.json`` it draws ``status-<env>.png`` (and PDF, SVG): the
+IQMs as bars with their CIs and the references as grey lines. Nothing is typed
+by hand: a number in the block is one that a committed run produced.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+from pathlib import Path
+from typing import Any
+
+from hoil.errors import HoilError
+from hoil.experiments.results.comparisons import cells_from_scores, compare_cells
+from hoil.io import atomic_write_text
+
+BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+ROOT = Path(__file__).resolve().parent.parent
+FIDELITY = (
+    ("length_mean", "length", ".0f"),
+    ("forward_distance", "x (m)", ".2f"),
+    ("expert_action_error", "action error", ".3f"),
+    ("queries_used", "queries", ",.0f"),
+)
+
+
+def _mean(rows: list[dict[str, Any]], key: str) -> float:
+    values = [r[key] for r in rows if r.get(key) is not None]
+    return statistics.fmean(values) if values else math.nan
+
+
+def _fmt(value: float, spec: str) -> str:
+    return "-" if value is None or math.isnan(value) else format(value, spec)
+
+
+def references(env: str, expert: str) -> dict[str, float]:
+    """The card's reference policies on the normalised scale of ``expert`` (0 random,
+    1 the expert whose demonstrations the runs used): stand still and pi_1."""
+    from hoil.splits.registry import base_split_name
+    from hoil.zoo.shipped import read_card, reference_returns
+
+    refs = reference_returns(env, expert)
+    if not refs:
+        return {}
+    low, high = refs["random"], refs["expert"]
+    out = {}
+    if "stand still" in refs:
+        out["stand still"] = (refs["stand still"] - low) / (high - low)
+    policies = read_card(base_split_name(env))["policies"]
+    pi1 = "paper-pi1" if expert == "paper" and "paper-pi1" in policies else "pi1"
+    out[pi1.replace("pi1", "pi_1")] = (policies[pi1]["return_mean"] - low) / (high - low)
+    return out
+
+
+def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[list[str], list[Path]]:
+    """The markdown lines of one results folder (its paths relative to ``base``, the
+    README's folder), and the figures beside it (drawn unless ``draw`` is false)."""
+    rows = json.loads((folder / "scores.json").read_text())
+    if not rows:
+        raise HoilError(f"{folder / 'scores.json'}: no runs")
+    compared = compare_cells(cells_from_scores(rows), "iwre", reps=reps)
+    steps = sorted({r["steps"] for r in rows if r["steps"]})
+    revisions = sorted({(r["revision"] or "unknown")[:7] for r in rows})
+    seeds = sorted({r["seed"] for r in rows})
+    name = Path(os.path.relpath(folder, base)).as_posix()
+    lines = [
+        f"### `{name}/`",
+        "",
+        f"{len(rows)} runs, seeds {', '.join(map(str, seeds))}, "
+        f"{', '.join(f'{s:,}' for s in steps)} env steps, revision(s) {', '.join(revisions)}; "
+        f"normalised against the expert whose demonstrations were used "
+        f"({', '.join(sorted({r.get('expert', 'expert') for r in rows}))}).",
+        "",
+    ]
+    figures = []
+    cells = sorted({(r["env"], r["budget"], r["demos"]) for r in compared})
+    for env, budget, demos in cells:
+        cell = [r for r in compared if (r["env"], r["budget"], r["demos"]) == (env, budget, demos)]
+        runs = [r for r in rows if r["env"] == env and float(r["budget_ratio"]) == budget
+                and int(r["demos"] or 0) == demos]  # fmt: skip
+        experts = {r.get("expert", "expert") for r in runs}
+        refs = references(env, experts.pop()) if len(experts) == 1 else {}
+        head = " | ".join(label for _, label, _ in FIDELITY)
+        lines += [
+            f"**{env}**, budget {budget:g}, {demos} demonstrations",
+            "",
+            f"| method | runs | IQM | 95% CI | P(iwre > it) | {head} |",
+            "|" + " --- |" * (5 + len(FIDELITY)),
+        ]
+        for r in cell:
+            mine = [x for x in runs if x["method"] == r["method"]]
+            tag = " (best baseline)" if r["best_baseline"] else (
+                " (true reward)" if r["true_reward"] else "")  # fmt: skip
+            p = f"{r['p_improvement']:.2f}" if "p_improvement" in r else "-"
+            fidelity = " | ".join(_fmt(_mean(mine, k), spec) for k, _, spec in FIDELITY)
+            lines.append(
+                f"| {r['method']}{tag} | {r['runs']} | {r['iqm']:.3f} "
+                f"| [{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] | {p} | {fidelity} |"
+            )
+        if refs:
+            lines += ["", "References: " + ", ".join(f"{k} {v:.3f}" for k, v in refs.items())
+                      + ", random 0, expert 1."]  # fmt: skip
+        lines.append("")
+        figure = folder / f"status-{env}.png"
+        if draw:
+            _figure(cell, refs, figure, f"{env}, {name}")
+        figures.append(figure)
+    lines += [f"![status]({Path(os.path.relpath(p, base)).as_posix()})" for p in figures] + [""]
+    return lines, figures
+
+
+def _figure(cell: list[dict[str, Any]], refs: dict[str, float], path: Path, title: str) -> Path:
+    from hoil.experiments.plots import (
+        method_colour,
+        new_figure,
+        outside_legend,
+        reference_lines,
+        save_figure,
+    )
+
+    fig, (ax,) = new_figure()
+    for i, r in enumerate(cell):
+        low, high = r["iqm"] - r["iqm_low"], r["iqm_high"] - r["iqm"]
+        ax.bar(i, r["iqm"], color=method_colour(r["method"]), yerr=[[low], [high]], capsize=3)
+    ax.set_xticks(range(len(cell)), [r["method"] for r in cell], rotation=45, ha="right")
+    ax.set_ylabel("final normalised return (IQM, 95% CI)")
+    ax.set_title(title, fontsize=8)
+    reference_lines(ax, {**refs, "expert": 1.0}, ".2f")
+    outside_legend(fig, [ax])
+    return save_figure(fig, path)
+
+
+def block(results: Path, base: Path, reps: int, draw: bool = True) -> tuple[str, list[Path]]:
+    """The README's results block for every ``results/*/scores.json``, and its figures."""
+    folders = sorted(p.parent for p in results.glob("*/scores.json"))
+    if not folders:
+        raise HoilError(f"{results}: no */scores.json under it")
+    lines = [BEGIN, "", "Generated by `python benchmarks/status.py` from the committed "
+             "`scores.json` files; do not edit by hand.", ""]  # fmt: skip
+    figures: list[Path] = []
+    for folder in folders:
+        part, drawn = section(folder, base, reps, draw)
+        lines += part
+        figures += drawn
+    return "\n".join([*lines, END]), figures
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results")
+    parser.add_argument("--readme", type=Path, default=ROOT / "README.md")
+    parser.add_argument("--reps", type=int, default=10_000)
+    parser.add_argument("--check", action="store_true", help="exit 1 if the README differs")
+    args = parser.parse_args()
+    try:
+        text, figures = block(args.results, args.readme.parent, args.reps, draw=not args.check)
+        readme = args.readme.read_text()
+        if readme.count(BEGIN) != 1 or readme.count(END) != 1:
+            raise HoilError(f"{args.readme}: needs one {BEGIN} and one {END} line")
+        start, end = readme.index(BEGIN), readme.index(END) + len(END)
+        updated = readme[:start] + text + readme[end:]
+    except (HoilError, OSError, ValueError) as err:
+        print(f"status: error: {err}", file=sys.stderr)
+        return 1
+    if args.check:
+        print("up to date" if updated == readme else f"{args.readme} is out of date")
+        return 0 if updated == readme else 1
+    atomic_write_text(args.readme, updated)
+    print(f"{args.readme}: results block rewritten; {len(figures)} figure(s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

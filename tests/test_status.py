@@ -1,0 +1,57 @@
+"""benchmarks/status.py: the README's results block from committed scores.json files."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "status.py"
+
+
+def _row(method: str, seed: int, score: float) -> dict:
+    return {"env": "Hopper-v5", "method": method, "budget_ratio": "0.25", "demos": 20,
+            "seed": seed, "steps": 1024, "final_normalised": score, "final_return": 1.0,
+            "length_mean": 100.0 + seed, "forward_distance": 1.0, "expert_action_error": 0.5,
+            "queries_used": 256.0, "expert": "expert", "revision": "abc" * 13}  # fmt: skip
+
+
+def _status(tmp_path: Path, *extra: str) -> subprocess.CompletedProcess:
+    command = [sys.executable, str(SCRIPT), "--results", str(tmp_path / "results"),
+               "--readme", str(tmp_path / "README.md"), "--reps", "200", *extra]  # fmt: skip
+    return subprocess.run(command, capture_output=True, text=True, timeout=300)
+
+
+def test_the_block_is_written_from_the_scores_and_checked(tmp_path: Path) -> None:
+    folder = tmp_path / "results" / "method-comparison-test"
+    folder.mkdir(parents=True)
+    rows = [_row("iwre", s, v) for s, v in enumerate((0.3, 0.5, 0.4))]
+    rows += [_row("gail", s, v) for s, v in enumerate((0.1, 0.2, 0.35))]
+    (folder / "scores.json").write_text(json.dumps(rows))
+    readme = tmp_path / "README.md"
+    readme.write_text("# x\n\n<!-- results:begin -->\nold\n<!-- results:end -->\n\ntail\n")
+    assert _status(tmp_path, "--check").returncode == 1  # "old" is out of date
+    done = _status(tmp_path)
+    assert done.returncode == 0, done.stderr
+    text = readme.read_text()
+    assert "old" not in text and text.endswith("<!-- results:end -->\n\ntail\n")
+    assert "### `results/method-comparison-test/`" in text
+    # By hand: of 3 runs the IQM trims none (rliable's 25% trim rounds down): the means
+    # 0.4 and 0.65 / 3; P(iwre > gail) = pairs above (0.3 > 0.1, 0.2; 0.5 and 0.4 > all) / 9
+    assert "| iwre | 3 | 0.400 |" in text
+    assert "| gail (best baseline) | 3 | 0.217 |" in text and "| 0.89 | 101 |" in text
+    assert "References: stand still 0.28" in text  # Hopper's card, on the expert's scale
+    assert (folder / "status-Hopper-v5.png").read_bytes()[:4] == b"\x89PNG"
+    assert _status(tmp_path, "--check").returncode == 0
+
+
+def test_a_readme_without_the_markers_is_a_one_line_error(tmp_path: Path) -> None:
+    folder = tmp_path / "results" / "a"
+    folder.mkdir(parents=True)
+    (folder / "scores.json").write_text(json.dumps([_row("iwre", 0, 0.1)]))
+    (tmp_path / "README.md").write_text("# no markers\n")
+    done = _status(tmp_path)
+    assert done.returncode == 1 and done.stderr.count("\n") == 1
+    assert "needs one <!-- results:begin -->" in done.stderr
+    assert (tmp_path / "README.md").read_text() == "# no markers\n"  # untouched
