@@ -49,9 +49,10 @@ def _fmt(value: float, spec: str) -> str:
     return "-" if value is None or math.isnan(value) else format(value, spec)
 
 
-def references(env: str, expert: str) -> dict[str, float]:
+def references(env: str, expert: str) -> dict[str, str]:
     """The card's reference policies on the normalised scale of ``expert`` (0 random,
-    1 the expert whose demonstrations the runs used): stand still and pi_1."""
+    1 the expert whose demonstrations the runs used), each with what it does (episode
+    length, x distance) where the card records it: stand still, pi_1 and the expert."""
     from hoil.splits.registry import base_split_name
     from hoil.zoo.shipped import read_card, reference_returns
 
@@ -59,12 +60,23 @@ def references(env: str, expert: str) -> dict[str, float]:
     if not refs:
         return {}
     low, high = refs["random"], refs["expert"]
-    out = {}
-    if "stand still" in refs:
-        out["stand still"] = (refs["stand still"] - low) / (high - low)
-    policies = read_card(base_split_name(env))["policies"]
+    card = read_card(base_split_name(env))
+    policies = card["policies"]
     pi1 = "paper-pi1" if expert == "paper" and "paper-pi1" in policies else "pi1"
-    out[pi1.replace("pi1", "pi_1")] = (policies[pi1]["return_mean"] - low) / (high - low)
+    entries = {
+        "stand still": card.get("references", {}).get("stand_still"),
+        pi1.replace("pi1", "pi_1"): policies[pi1],
+        "the expert": policies[expert if expert in policies else "expert"],
+    }
+    out = {}
+    for name, entry in entries.items():
+        if entry is None:
+            continue
+        does = [f"{entry['length_mean']:.0f} steps"] if "length_mean" in entry else []
+        if "forward_distance_mean" in entry:
+            does.append(f"{entry['forward_distance_mean']:.2f} m")
+        score = (entry["return_mean"] - low) / (high - low)
+        out[name] = f"{score:.3f}" + (f" ({', '.join(does)})" if does else "")
     return out
 
 
@@ -114,8 +126,8 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
                 f"| [{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] | {p} | {fidelity} |"
             )
         if refs:
-            lines += ["", "References: " + ", ".join(f"{k} {v:.3f}" for k, v in refs.items())
-                      + ", random 0, expert 1."]  # fmt: skip
+            lines += ["", "References: " + ", ".join(f"{k} {v}" for k, v in refs.items())
+                      + "; random 0."]  # fmt: skip
         lines.append("")
         figure = folder / f"status-{env}.png"
         if draw:
@@ -125,7 +137,7 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
     return lines, figures
 
 
-def _figure(cell: list[dict[str, Any]], refs: dict[str, float], path: Path, title: str) -> Path:
+def _figure(cell: list[dict[str, Any]], refs: dict[str, str], path: Path, title: str) -> Path:
     from hoil.experiments.plots import (
         method_colour,
         new_figure,
@@ -141,7 +153,8 @@ def _figure(cell: list[dict[str, Any]], refs: dict[str, float], path: Path, titl
     ax.set_xticks(range(len(cell)), [r["method"] for r in cell], rotation=45, ha="right")
     ax.set_ylabel("final normalised return (IQM, 95% CI)")
     ax.set_title(title, fontsize=8)
-    reference_lines(ax, {**refs, "expert": 1.0}, ".2f")
+    lines = {name: float(text.split()[0]) for name, text in refs.items() if name != "the expert"}
+    reference_lines(ax, {**lines, "expert": 1.0}, ".2f")
     outside_legend(fig, [ax])
     return save_figure(fig, path)
 

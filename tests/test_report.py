@@ -113,6 +113,7 @@ def test_the_intervals_repeat_for_one_seed_and_leave_numpy_alone(sweep: Path) ->
     assert np.random.random() == expected_next  # the caller's stream is undisturbed
     np.random.random(5)  # a different global state: the same intervals all the same
     assert (score_table(results, reps=300), env_comparisons(results, reps=300)) == first
+
     def iwre_ci(seed: int) -> tuple[float, float]:
         (row,) = [r for r in score_table(results, reps=300, seed=seed)
                   if (r["method"], r["demos"]) == ("iwre", 20)]  # fmt: skip

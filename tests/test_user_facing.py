@@ -261,6 +261,9 @@ def test_zoo_references_write_into_the_cache_unless_asked(tmp_path, monkeypatch,
                       .read_text())  # fmt: skip
     shipped = json.loads((zoo_dir() / "Reacher-v5" / "card.json").read_text())
     assert card["references"]["stand_still"] == shipped["references"]["stand_still"]
+    for role in ("random", "expert", "pi1", "paper"):  # what each card policy does
+        assert card["policies"][role]["length_mean"] == 50  # Reacher's episodes: 50 steps
+        assert "forward_distance_mean" not in card["policies"][role]  # not locomotion
     assert "--into package" in capsys.readouterr().out
 
 

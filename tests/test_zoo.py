@@ -218,6 +218,22 @@ def test_standing_still_on_hopper_earns_the_alive_bonus_and_goes_nowhere() -> No
     assert 0.25 < still["normalised"] < 0.3
 
 
+def test_hoppers_cards_say_what_their_policies_do() -> None:
+    """Lengths and distances beside returns (``hoil zoo references``): the strong
+    expert hops the whole episode; the paper-strength expert and both pi_1s fall,
+    the paper-strength one before it earns what standing still does."""
+    card = read_card("Hopper-v5")
+    policies, still = card["policies"], card["references"]["stand_still"]
+    assert (
+        policies["expert"]["length_mean"] == 1000
+        and policies["expert"]["forward_distance_mean"] > 10
+    )
+    for role in ("pi1", "paper", "paper-pi1"):
+        assert policies[role]["length_mean"] < 1000 and policies[role]["forward_distance_mean"] > 1
+    assert policies["paper"]["return_mean"] < still["return_mean"]  # survival outearns it
+    assert policies["random"]["length_mean"] < 50
+
+
 def test_card_agreement_refuses_a_policy_that_is_not_the_cards() -> None:
     """The tolerance means something: another policy's returns fail against each card."""
     card = read_card("Hopper-v5")["policies"]

@@ -75,16 +75,35 @@ def evaluate_episodes(
 
     Lengths tell apart returns that look alike: on Hopper a policy that stands
     still for 1,000 steps earns ~1,000 from the alive bonus alone."""
+    e = run_episodes(actor, split, acts_on, episodes, seed, max_steps)
+    return e["returns"], e["lengths"]
+
+
+def run_episodes(
+    actor: Actor,
+    split: str | Split,
+    acts_on: str,
+    episodes: int,
+    seed: int,
+    max_steps: int | None = None,
+) -> dict[str, np.ndarray]:
+    """:func:`evaluate`'s episodes: ``returns``, ``lengths`` and, on locomotion envs,
+    ``distances`` (the x distance travelled), each ``(episodes,)``: what a policy
+    does, beside what it earns."""
     if episodes < 1:
         raise HoilError(f"episodes must be >= 1, got {episodes}")
     returns = np.zeros(episodes)
     lengths = np.zeros(episodes, dtype=np.int64)
+    distances = np.zeros(episodes)
+    locomotion = False
     for i in range(episodes):
         env = make_acting_env(split, acts_on)
         rng = np.random.default_rng(seed + i)
         try:
+            locomotion = is_locomotion(env)
             env.action_space.seed(seed + i)
             obs, _ = env.reset(seed=seed + i)
+            start = x_position(env) if locomotion else 0.0
             done = False
             while not done:
                 obs, reward, terminated, truncated, _ = env.step(actor(obs[None], rng)[0])
@@ -93,9 +112,23 @@ def evaluate_episodes(
                 done = (
                     terminated or truncated or (max_steps is not None and lengths[i] >= max_steps)
                 )
+            if locomotion:
+                distances[i] = x_position(env) - start
         finally:
             env.close()
-    return returns, lengths
+    out = {"returns": returns, "lengths": lengths}
+    if locomotion:
+        out["distances"] = distances
+    return out
+
+
+def fidelity_entry(episodes: dict[str, np.ndarray]) -> dict[str, float]:
+    """A card's ``length_mean`` and (locomotion) ``forward_distance_mean`` from
+    :func:`run_episodes`' output."""
+    entry = {"length_mean": float(episodes["lengths"].mean())}
+    if "distances" in episodes:
+        entry["forward_distance_mean"] = float(episodes["distances"].mean())
+    return entry
 
 
 def random_actor(split: str | Split, acts_on: str) -> Actor:

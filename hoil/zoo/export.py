@@ -28,7 +28,7 @@ from hoil.errors import HoilError
 from hoil.io import atomic_write_text
 from hoil.splits import AtariSplit, load_split
 from hoil.versions import versions
-from hoil.zoo.acting import evaluate, random_actor
+from hoil.zoo.acting import evaluate, fidelity_entry, random_actor, run_episodes
 from hoil.zoo.policy import ZooPolicy
 from hoil.zoo.references import add_references
 from hoil.zoo.shipped import zoo_dir
@@ -144,11 +144,12 @@ def choose_roles(
 def _measure(actor: Any, split: Any, acts_on: str, episodes: int) -> dict[str, Any]:
     started = time.monotonic()
     max_steps = ATARI_EVAL_MAX_STEPS if isinstance(split, AtariSplit) else None
-    returns = evaluate(actor, split, acts_on, episodes, EXPORT_SEED, max_steps)
+    e = run_episodes(actor, split, acts_on, episodes, EXPORT_SEED, max_steps)
     return {
-        "return_mean": float(returns.mean()),
-        "return_std": float(returns.std()),
-        "returns": [round(float(r), 6) for r in returns],
+        "return_mean": float(e["returns"].mean()),
+        "return_std": float(e["returns"].std()),
+        "returns": [round(float(r), 6) for r in e["returns"]],
+        **fidelity_entry(e),
         "eval_wall_s": round(time.monotonic() - started, 1),
     }
 

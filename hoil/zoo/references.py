@@ -157,5 +157,32 @@ def add_references(split: str | Split, zoo: Path | None = None) -> dict[str, Any
     low, high = policies["random"]["return_mean"], policies["expert"]["return_mean"]
     entry["normalised"] = round((entry["return_mean"] - low) / (high - low), 4)
     card["references"] = {**card.get("references", {}), "stand_still": entry}
+    for role, measured in _policy_fidelity(split, card, path.parent, episodes, seed, max_steps):
+        policies[role].update(measured)
     atomic_write_text(path, json.dumps(card, indent=2) + "\n")
     return card
+
+
+def _policy_fidelity(
+    split: Split, card: dict[str, Any], folder: Path, episodes: int, seed: int,
+    max_steps: int | None,
+) -> list[tuple[str, dict[str, float]]]:  # fmt: skip
+    """Each card policy's episode length and x distance on the card's episodes
+    (``random`` and every role with its ``.npz`` in ``folder``), acting as the card's
+    returns were measured: what the expert's 1 and pi_1's score look like."""
+    from hoil.zoo.acting import fidelity_entry, random_actor, run_episodes
+    from hoil.zoo.policy import ZooPolicy
+
+    measured = []
+    for role in card["policies"]:
+        if role == "random":
+            actor, acts_on = random_actor(split, card["acts_on"]), card["acts_on"]
+        elif (folder / f"{role}.npz").is_file():
+            policy = ZooPolicy.load(folder / f"{role}.npz")
+            actor, acts_on = policy.act, policy.acts_on
+        else:
+            continue
+        measured.append(
+            (role, fidelity_entry(run_episodes(actor, split, acts_on, episodes, seed, max_steps)))
+        )
+    return measured
