@@ -149,6 +149,22 @@ def test_a_gradient_penalty_keeps_the_discriminator_smooth_and_still_right() -> 
     assert steepest[10.0] < 1.0 < steepest[0.0]
 
 
+def test_input_noise_keeps_a_separable_discriminator_from_saturating() -> None:
+    """Two sides 4 std apart: without noise D goes to 0 and 1 on them; with instance
+    noise of std 3 they overlap in training and D stays away from the ends, still on
+    the right side of 0.5 for most samples."""
+    confidence = {}
+    for noise in (0.0, 3.0):
+        config = DiscriminatorConfig(epochs=100, batch_size=64, learning_rate=1e-3,
+                                     input_noise=noise)  # fmt: skip
+        trainer, pos, neg = _separable(config)
+        trainer.fit(pos, neg)
+        d_pos, d_neg = trainer.prob(pos.obs, pos.actions), trainer.prob(neg.obs, neg.actions)
+        assert (d_pos > 0.5).float().mean() > 0.9 and (d_neg < 0.5).float().mean() > 0.9
+        confidence[noise] = float(torch.cat([d_pos, 1 - d_neg]).median())
+    assert confidence[3.0] < 0.9 < 0.99 < confidence[0.0]  # measured: 0.878 and 0.999
+
+
 def test_steps_per_update_and_the_learning_rate_decay() -> None:
     trainer, pos, neg = _separable(DiscriminatorConfig(steps_per_update=3,
                                                        learning_rate_decay=0.5))  # fmt: skip

@@ -57,6 +57,13 @@ class DiscriminatorConfig:
     """Weight of a gradient penalty on the logit, ``E[(||grad l(x)|| - 1)^2]`` at
     points between a positive and a negative (WGAN-GP, as DAC uses; 0: none). A
     smoother discriminator stays nearer 0.5 away from both sides' data."""
+    input_noise: float = 0.0
+    """Standard deviation of Gaussian noise added to both sides' observations in
+    every training minibatch (instance noise, Sonderby et al. 2017): in units of
+    their std for the normalised learner views (MuJoCo, RAM), of raw pixel values
+    (0-255) for frames. Two sides that a network could tell apart perfectly (RAM
+    bytes that only one side ever sets) then overlap, and D keeps a signal instead
+    of saturating at 0 and 1. 0: none."""
 
     def __post_init__(self) -> None:
         check_option_ranges(
@@ -64,7 +71,7 @@ class DiscriminatorConfig:
             counts=("batch_size", "epochs"),
             positive=("learning_rate",),
             fractions=("learning_rate_decay",),
-            non_negative=("gradient_penalty",),
+            non_negative=("gradient_penalty", "input_noise"),
             layers=("hidden",),
         )
         steps = self.steps_per_update
@@ -106,6 +113,13 @@ class DiscriminatorTrainer:
             if steps is None and len(batches) >= self.config.epochs * -(-n // size):
                 return batches
 
+    def _noisy(self, obs: torch.Tensor) -> torch.Tensor:
+        """``obs`` with the config's instance noise (as it is without any)."""
+        if self.config.input_noise == 0:
+            return obs
+        noise = torch.randn(obs.shape, generator=self.generator)
+        return obs.float() + self.config.input_noise * noise
+
     def _penalty(
         self, obs_a: torch.Tensor, act_a: torch.Tensor, obs_b: torch.Tensor, act_b: torch.Tensor
     ) -> torch.Tensor:
@@ -133,8 +147,9 @@ class DiscriminatorTrainer:
         steps = self.config.steps_per_update if steps is None else steps
         for neg in self._negative_batches(len(negatives), steps):
             pos = torch.randint(len(positives), (len(neg),), generator=self.generator)
-            logits_pos = self.net(positives.obs[pos], positives.actions[pos])
-            logits_neg = self.net(negatives.obs[neg], negatives.actions[neg])
+            obs_pos, obs_neg = self._noisy(positives.obs[pos]), self._noisy(negatives.obs[neg])
+            logits_pos = self.net(obs_pos, positives.actions[pos])
+            logits_neg = self.net(obs_neg, negatives.actions[neg])
             w_pos = positives.weights[pos] / positives.weights[pos].mean().clamp_min(1e-8)
             loss = (
                 nn.functional.binary_cross_entropy_with_logits(
@@ -147,9 +162,8 @@ class DiscriminatorTrainer:
             losses.append(loss.detach())  # the cross-entropy alone, penalty or not
             if self.config.gradient_penalty > 0:
                 loss = loss + self.config.gradient_penalty * self._penalty(
-                    positives.obs[pos], positives.actions[pos],
-                    negatives.obs[neg], negatives.actions[neg],
-                )  # fmt: skip
+                    obs_pos, positives.actions[pos], obs_neg, negatives.actions[neg]
+                )
             descend(self.optimizer, loss)
         if self.config.learning_rate_decay < 1.0:
             for group in self.optimizer.param_groups:
