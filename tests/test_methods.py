@@ -22,6 +22,12 @@ QUICK = {
         "rejection_image_pretrain_steps": 5,
         "bc_steps": 20,
     },
+    "iwre-fill": {
+        **W,
+        "rejection_pretrain_steps": 20,
+        "rejection_image_pretrain_steps": 5,
+        "bc_steps": 20,
+    },
     "bc": {**W, "steps": 50},
     "lbc": {"teacher_steps": 20, "student_steps": 5},
     "ppo-l": {},
@@ -63,6 +69,8 @@ def test_method_runs_within_budget(
     assert last["step"] == steps and last["oracle/steps"] == steps
     if method in ("gail-rand", "iw-rand"):
         assert last["oracle/queries_used"] > 0
+    elif method == "iwre-fill":  # spends what is released, whatever its rule picks
+        assert last["oracle/queries_used"] == last["oracle/queries_allowed"] == steps // 4
     elif method in ("iwre", "tpil", "gama"):
         pass  # query only samples their rule picks (IWRE: latent demonstrations): maybe none
     elif method == "lbc":

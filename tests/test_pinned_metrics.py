@@ -37,6 +37,7 @@ OPTIONS = {
     "gail-rand": W,
     "iw-rand": W,
     "iwre": {**W, "rejection_pretrain_steps": 20, "bc_steps": 20, "buffer_size": 200},
+    "iwre-fill": {**W, "rejection_pretrain_steps": 20, "bc_steps": 20, "buffer_size": 200},
     "bc": {**W, "steps": 50},
     "lbc": {"teacher_steps": 20, "student_steps": 5},
     "ppo-l": {},

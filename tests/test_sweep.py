@@ -100,7 +100,7 @@ def test_presets_expand_at_every_scale(preset: str, scale: str) -> None:
     if preset == "budget-study":
         assert methods == {"iwre", "gail-rand", "iw-rand", "tpil", "gama"}
     elif preset == "method-comparison":
-        assert methods == set(METHODS) - {"gail-homogeneous"}
+        assert methods == set(METHODS) - {"gail-homogeneous", "iwre-fill"}  # the paper's
         assert {c.config.budget_ratio for c in cells if c.config.method == "lbc"} == {math.inf}
     else:
         assert methods == {"iwre"}

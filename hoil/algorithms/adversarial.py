@@ -17,7 +17,8 @@ iwre          yes                 yes        yes         rejection-guided
 ============  ==================  =========  ==========  ==================
 
 and ``gail-homogeneous`` is ``gail`` with the demonstrations as positives (on a
-``.full`` split, where both views are the full observation).
+``.full`` split, where both views are the full observation); ``iwre-fill`` is
+``iwre`` with the strategy ``rejection-guided-fill`` (the budget binds).
 
 Setup, Algorithm 1 (:meth:`Adversarial.setup`):
 
@@ -170,8 +171,11 @@ PRESETS: dict[str, AdversarialConfig] = {
     "iw-rand": replace(_GAIL, importance_weights=True, strategy="random"),
     "iwre": AdversarialConfig(),
     "gail-homogeneous": replace(_GAIL, positives="demonstrations"),
+    "iwre-fill": AdversarialConfig(strategy="rejection-guided-fill"),
 }
-"""The registered adversarial methods, as settings of :class:`AdversarialConfig`."""
+"""The registered adversarial methods, as settings of :class:`AdversarialConfig`;
+``iwre-fill`` is IWRE spending the rest of the released budget (a variant, not one of
+the paper's methods: see :data:`hoil.algorithms.registry.PAPER_METHODS`)."""
 
 
 class Adversarial(Method):

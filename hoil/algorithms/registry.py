@@ -46,6 +46,11 @@ METHODS: dict[str, Callable[..., Method]] = {
 """Every method by name: ``METHODS[name](config)`` builds one (nothing heavy happens
 before ``setup``), so runs, grids and reports ask a built method what it is."""
 
+PAPER_METHODS: tuple[str, ...] = (*_FIRST, BC.name, LBC.name, PPOL.name, TPIL.name, GAMA.name)
+"""The methods of the paper's comparison (Fig. 6), what the method-comparison preset
+runs; the other registered names are variants (``iwre-fill``) and the homogeneous
+baseline (``gail-homogeneous``)."""
+
 
 def make_method(name: str, options: dict[str, Any] | None = None) -> Method:
     """A fresh method object, its config's defaults overridden by ``options``

@@ -71,6 +71,7 @@ def axis_label(key: str) -> str:
 
 METHOD_COLOURS: dict[str, str] = {
     "iwre": "#d62728",  # red: the paper's method stands out
+    "iwre-fill": "#ff9896",  # light red: IWRE spending the whole budget
     "iw": "#ff7f0e",  # orange
     "gail": "#1f77b4",  # blue
     "gail-rand": "#17becf",  # cyan

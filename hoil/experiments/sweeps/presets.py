@@ -2,8 +2,9 @@
 
 - ``budget-study`` (the paper's Fig. 11): budget ratios 0, 0.1, 0.25, 0.4, 0.5
   for the methods that query: iwre, gail-rand, iw-rand, tpil, gama.
-- ``method-comparison`` (Fig. 6): every method except ``gail-homogeneous``
-  (which needs a ``.full`` split); ``lbc`` runs at budget ratio ``inf`` (its
+- ``method-comparison`` (Fig. 6): the paper's methods (``PAPER_METHODS``: not the
+  variants such as ``iwre-fill``, nor ``gail-homogeneous``, which needs a ``.full``
+  split); ``lbc`` runs at budget ratio ``inf`` (its
   ``unlimited_budget_only``).
 - ``demonstrations`` (Fig. 12): 4, 10 and 20 expert trajectories, iwre.
 
@@ -40,10 +41,11 @@ SCALES = tuple(_tables()["scales"])
 
 
 def comparison_methods() -> tuple[str, ...]:
-    """Fig. 6's methods: the registry's HOIL methods (not the homogeneous-only), in its order."""
-    from hoil.algorithms.registry import METHODS, make_method
+    """Fig. 6's methods (:data:`~hoil.algorithms.registry.PAPER_METHODS`), in the
+    registry's order: not its variants or the homogeneous-only baseline."""
+    from hoil.algorithms.registry import PAPER_METHODS
 
-    return tuple(name for name in METHODS if not make_method(name).homogeneous_only)
+    return PAPER_METHODS
 
 
 def preset_grid(preset: str, scale: str = "smoke") -> SweepGrid:
