@@ -192,6 +192,18 @@ def test_probability_of_improvement_matches_the_hand_computation(sweep: Path) ->
     assert firsts == {"gail-rand"} and len(rows) == 1 + 2 + 1  # iwre at budget 0.25 only
 
 
+def test_the_best_baseline_is_a_paper_baseline_not_a_variant_or_the_true_reward() -> None:
+    from hoil.experiments.results.comparisons import compare_cells
+
+    cells = {("Hopper-v5", 0.25, 20): {"iwre": [0.2, 0.3], "iwre-fill": [0.9, 0.8],
+                                       "ppo-l": [0.7, 0.6], "gail": [0.1, 0.2]}}  # fmt: skip
+    rows = {r["method"]: r for r in compare_cells(cells, "iwre", reps=100)}
+    assert [m for m, r in rows.items() if r["best_baseline"]] == ["gail"]
+    assert rows["ppo-l"]["true_reward"] and rows["iwre-fill"]["p_improvement"] == 0.0
+    rows = {r["method"]: r for r in compare_cells(cells, "iwre-fill", reps=100)}
+    assert [m for m, r in rows.items() if r["best_baseline"]] == ["gail"]  # not iwre
+
+
 def test_report_out_folder_and_errors(sweep: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "elsewhere"
     assert main(["report", str(sweep), "--out", str(out), "--reps", "200"]) == 0

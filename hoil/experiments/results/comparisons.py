@@ -6,9 +6,10 @@ over envs; a claim such as "IWRE above every baseline on every split" is per env
 which ``method`` ran, every method's IQM of the final normalised score with its 95%
 bootstrap CI, and ``P(method > other)``, the probability that a run of ``method``
 scores above a run of the other (Agarwal et al. 2021; Mann-Whitney's U over
-``runs_x * runs_y``), with its 95% CI. The best baseline is the other method of
-highest IQM among those that learn without the true reward: PPO-L's reward is the
-env's own, so it is a reference, not a baseline. :func:`compare_cells` does the
+``runs_x * runs_y``), with its 95% CI. The best baseline is the one of highest IQM
+among the paper's baselines (its methods but IWRE, and not IWRE's variants such as
+``iwre-fill``) that learn without the true reward: PPO-L's reward is the env's own,
+so it is a reference, not a baseline. :func:`compare_cells` does the
 same from scores alone, e.g. a committed ``scores.json`` (:func:`cells_from_scores`).
 """
 
@@ -20,6 +21,12 @@ from collections.abc import Sequence
 from typing import Any
 
 from hoil.experiments.results.collect import RunResult, budget_label, group_by
+
+
+def _baselines() -> frozenset[str]:
+    from hoil.algorithms.registry import PAPER_METHODS
+
+    return frozenset(m for m in PAPER_METHODS if m != "iwre" and not _learns_true_reward(m))
 
 
 def _learns_true_reward(method: str) -> bool:
@@ -119,7 +126,7 @@ def compare_cells(
                 }
             cell.append(row)
         cell.sort(key=lambda r: (r["method"] != method, -r["iqm"], r["method"]))
-        baselines = [r for r in cell if r["method"] != method and not r["true_reward"]]
+        baselines = [r for r in cell if r["method"] in _baselines() and r["method"] != method]
         if baselines:
             baselines[0]["best_baseline"] = True
         rows += cell
@@ -158,6 +165,7 @@ def comparisons_markdown(rows: Sequence[dict[str, Any]], method: str, reps: int)
         "\n".join(out)
         + f"\n\nP({method} > X): the probability that a run of {method} ends above a run of X "
         f"on that env (rliable's probability of improvement); CIs from {reps:,} bootstrap "
-        "resamples of the runs, percentile method. The best baseline is the method of "
-        "highest IQM that does not learn from the true reward.\n"
+        "resamples of the runs, percentile method. The best baseline is the paper's "
+        "baseline of highest IQM (not IWRE or its variants, and not PPO-L, which learns "
+        "from the true reward).\n"
     )
