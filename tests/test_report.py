@@ -204,6 +204,17 @@ def test_the_best_baseline_is_a_paper_baseline_not_a_variant_or_the_true_reward(
     assert [m for m, r in rows.items() if r["best_baseline"]] == ["gail"]  # not iwre
 
 
+def test_references_are_normalised_against_the_experts_the_runs_used() -> None:
+    from hoil.experiments.results.tables import references_markdown
+
+    both = references_markdown(["Hopper-v5"], ["expert", "paper"])
+    assert "| normalised (strong expert) | normalised (paper-strength expert) |" in both
+    # standing still earns 999: 0.287 of the strong expert, 1.42 of the paper-strength one
+    assert re.search(r"\| stand still \(PD hold of the start pose\) \| 99\d\.\d \| 0\.28\d "
+                     r"\| 1\.4\d\d \| 1000 \|", both), both  # fmt: skip
+    assert "paper-strength" not in references_markdown(["Hopper-v5"])
+
+
 def test_report_out_folder_and_errors(sweep: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "elsewhere"
     assert main(["report", str(sweep), "--out", str(out), "--reps", "200"]) == 0

@@ -96,7 +96,10 @@ def write_report(
         cells_markdown(results),
         "## References (zoo cards)",
         "",
-        references_markdown(sorted({r.cell[0] for r in results})),
+        references_markdown(
+            sorted({r.cell[0] for r in results}),
+            sorted({r.setting("data.expert") or "expert" for r in results}),
+        ),
     ]
     if efficiency:
         text += [

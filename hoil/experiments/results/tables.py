@@ -162,25 +162,27 @@ def cells_markdown(results: Sequence[RunResult]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def references_markdown(envs: Sequence[str]) -> str:
-    """Per env, the card's references: random, stand still (return, normalised, length,
-    x distance) and the experts, so that a table's scores can be read against what
-    a policy doing nothing earns."""
+def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",)) -> str:
+    """Per env, the card's references: random, stand still and the card's policies
+    (return, length, x distance), each normalised against every expert in ``experts``
+    (the card roles whose demonstrations the runs used: ``expert``, ``paper``), so that
+    a table's scores can be read against what a policy doing nothing earns."""
     from hoil.errors import HoilError
     from hoil.splits.registry import base_split_name
     from hoil.zoo.shipped import read_card
 
-    lines = [
-        "| env | reference | return | normalised (strong expert) | length | x distance (m) |",
-        "| --- | --- | --- | --- | --- | --- |",
-    ]
+    names = {"expert": "strong expert", "paper": "paper-strength expert"}
+    scales = [e for e in dict.fromkeys(experts) if e in names] or ["expert"]
+    normalised = [f"normalised ({names[e]})" for e in scales]
+    header = ["env", "reference", "return", *normalised, "length", "x distance (m)"]
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for env in envs:
         try:
             card = read_card(base_split_name(env))
         except HoilError:  # an env without a card has no references
             continue
         policies = card["policies"]
-        low, high = policies["random"]["return_mean"], policies["expert"]["return_mean"]
+        low = policies["random"]["return_mean"]
         entries = [("random", policies["random"])]
         still = card.get("references", {}).get("stand_still")
         if still is not None:
@@ -189,8 +191,12 @@ def references_markdown(envs: Sequence[str]) -> str:
         entries += [(role, policies[role]) for role in roles if role in policies]
         for name, entry in entries:
             ret = entry["return_mean"]
+            scores = [
+                _number((ret - low) / (policies[e]["return_mean"] - low)) if e in policies else "-"
+                for e in scales
+            ]
             lines.append(
-                f"| {env} | {name} | {ret:.1f} | {(ret - low) / (high - low):.3f} "
+                f"| {env} | {name} | {ret:.1f} | {' | '.join(scores)} "
                 f"| {_number(entry.get('length_mean', math.nan), '.0f')} "
                 f"| {_number(entry.get('forward_distance_mean', math.nan), '.2f')} |"
             )
