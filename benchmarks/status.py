@@ -8,7 +8,9 @@ one section of the block between the README's ``<!-- results:begin -->`` and
 ``<!-- results:end -->`` markers: per env, budget and number of demonstrations,
 each method's IQM of the final normalised return with its 95% bootstrap CI,
 rliable's probability that IWRE ends above it, and the means of what the
-policies do (episode length, x distance, expert-action error, queries used),
+policies do (episode length, x distance, expert-action error, queries used, and
+how many runs stand still: last 80% of the stand-still length, travel under 10%
+of the expert's distance),
 with the references (stand still, pi_1, random, the expert) on the same scale.
 Beside each ``scores.json`` it draws ``status-<env>.png`` (and PDF, SVG): the
 IQMs as bars with their CIs and the references as grey lines. Nothing is typed
@@ -43,6 +45,15 @@ FIDELITY = (
 def _mean(rows: list[dict[str, Any]], key: str) -> float:
     values = [r[key] for r in rows if r.get(key) is not None]
     return statistics.fmean(values) if values else math.nan
+
+
+def _standing(rows: list[dict[str, Any]]) -> str:
+    """How many runs end standing still (:func:`hoil.experiments.fidelity.stands_still`
+    on their final length and distance)."""
+    from hoil.experiments.fidelity import stands_still
+
+    flags = [stands_still(r["env"], r.get("length_mean"), r.get("forward_distance")) for r in rows]
+    return "-" if all(f is None for f in flags) else f"{sum(bool(f) for f in flags)} of {len(rows)}"
 
 
 def _fmt(value: float, spec: str) -> str:
@@ -112,8 +123,8 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
         lines += [
             f"**{env}**, budget {budget:g}, {demos} demonstrations",
             "",
-            f"| method | runs | IQM | 95% CI | P(iwre > it) | {head} |",
-            "|" + " --- |" * (5 + len(FIDELITY)),
+            f"| method | runs | IQM | 95% CI | P(iwre > it) | {head} | stand still |",
+            "|" + " --- |" * (6 + len(FIDELITY)),
         ]
         for r in cell:
             mine = [x for x in runs if x["method"] == r["method"]]
@@ -123,7 +134,8 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
             fidelity = " | ".join(_fmt(_mean(mine, k), spec) for k, _, spec in FIDELITY)
             lines.append(
                 f"| {r['method']}{tag} | {r['runs']} | {r['iqm']:.3f} "
-                f"| [{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] | {p} | {fidelity} |"
+                f"| [{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] | {p} | {fidelity} "
+                f"| {_standing(mine)} |"
             )
         if refs:
             lines += ["", "References: " + ", ".join(f"{k} {v}" for k, v in refs.items())

@@ -63,3 +63,15 @@ def test_reacher_has_no_forward_distance_and_discrete_actions_count_disagreement
     )
     assert 0.0 <= row["eval/expert_action_error"] <= 1.0
     assert "eval/forward_distance" not in row
+
+
+def test_stands_still_is_survival_without_distance() -> None:
+    from hoil.experiments.fidelity import stands_still
+
+    # Hopper's card: standing lasts 1,000 steps; the expert hops 19.5 m
+    assert stands_still("Hopper-v5", 1000, 0.23) is True  # GAIL-Rand's standing runs
+    assert stands_still("Hopper-v5", 840, 0.38) is True  # nearly all of it, nowhere
+    assert stands_still("Hopper-v5", 1000, 2.61) is False  # survives, and moves
+    assert stands_still("Hopper-v5", 160, 0.2) is False  # falls
+    assert stands_still("Reacher-v5", 50, None) is None  # not locomotion
+    assert stands_still("Hopper-v5", float("nan"), 0.1) is None

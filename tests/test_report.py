@@ -163,7 +163,7 @@ def test_scores_json_has_one_row_per_finished_run(sweep: Path) -> None:
     assert len(rows) == len(finished) > 0
     keys = {"env", "method", "budget_ratio", "demos", "seed", "steps", "final_normalised",
             "final_return", "length_mean", "forward_distance", "expert_action_error",
-            "queries_used", "expert", "revision"}  # fmt: skip
+            "queries_used", "stands_still", "expert", "revision"}  # fmt: skip
     assert all(set(row) == keys for row in rows)
     by_cell = {(r["env"], r["method"], r["budget_ratio"], r["demos"], r["seed"]) for r in rows}
     assert len(by_cell) == len(rows)  # one row per run
@@ -202,6 +202,21 @@ def test_the_best_baseline_is_a_paper_baseline_not_a_variant_or_the_true_reward(
     assert rows["ppo-l"]["true_reward"] and rows["iwre-fill"]["p_improvement"] == 0.0
     rows = {r["method"]: r for r in compare_cells(cells, "iwre-fill", reps=100)}
     assert [m for m, r in rows.items() if r["best_baseline"]] == ["gail"]  # not iwre
+
+
+def test_the_cells_table_counts_the_runs_that_stand_still(tmp_path: Path) -> None:
+    for seed, (length, distance) in enumerate(((1000.0, 0.1), (150.0, 1.5), (1000.0, 3.0))):
+        _fake_run(tmp_path, "Hopper-v5", "gail-rand", 0.25, 20, seed,
+                  {"eval/return_mean": 1.0, "eval/normalised": 0.1,
+                   "eval/length_mean": length, "eval/forward_distance": distance})  # fmt: skip
+    assert main(["report", str(tmp_path), "--reps", "100"]) == 0
+    assert "| 1 of 3 |" in (tmp_path / "report.md").read_text()  # the first run only
+    rows = json.loads((tmp_path / "scores.json").read_text())
+    assert [r["stands_still"] for r in sorted(rows, key=lambda r: r["seed"])] == [
+        True,
+        False,
+        False,
+    ]
 
 
 def test_references_are_normalised_against_the_experts_the_runs_used() -> None:

@@ -41,6 +41,7 @@ def test_the_block_is_written_from_the_scores_and_checked(tmp_path: Path) -> Non
     # 0.4 and 0.65 / 3; P(iwre > gail) = pairs above (0.3 > 0.1, 0.2; 0.5 and 0.4 > all) / 9
     assert "| iwre | 3 | 0.400 |" in text
     assert "| gail (best baseline) | 3 | 0.217 |" in text and "| 0.89 | 101 |" in text
+    assert "| 256 | 0 of 3 |" in text  # 100-102 steps: they fall, none stands
     # Hopper's card, on the expert's scale, with what each reference does
     assert "References: stand still 0.287 (1000 steps, -0.01 m), pi_1 0.325 (340 steps" in text
     assert "the expert 1.000 (1000 steps, 19.52 m); random 0." in text

@@ -115,3 +115,35 @@ def evaluate_fidelity(
     if expert is not None:
         row["eval/expert_action_error"] = float(np.mean(errors))
     return row
+
+
+SURVIVAL_SHARE = 0.8
+"""A policy "stands still" if it lasts at least this share of the stand-still
+reference's episode length ..."""
+DISTANCE_SHARE = 0.1
+"""... and travels less than this share of the strong expert's distance."""
+
+
+def stands_still(env: str, length: float | None, distance: float | None) -> bool | None:
+    """Whether a policy that lasts ``length`` steps and travels ``distance`` metres per
+    episode earns its score by surviving: at least :data:`SURVIVAL_SHARE` of the card's
+    stand-still length, less than :data:`DISTANCE_SHARE` of its expert's distance.
+    ``None`` where it cannot be told: not a locomotion env, or no card or numbers.
+    On Hopper: 800 steps and under 1.95 m (the expert hops 19.5 m in 1,000 steps)."""
+    from hoil.errors import HoilError
+    from hoil.splits.registry import base_split_name
+    from hoil.zoo.shipped import read_card
+
+    if length is None or distance is None or np.isnan(length) or np.isnan(distance):
+        return None
+    try:
+        card = read_card(base_split_name(env))
+    except HoilError:
+        return None
+    still = card.get("references", {}).get("stand_still", {})
+    expert = card["policies"]["expert"].get("forward_distance_mean")
+    if "length_mean" not in still or expert is None:
+        return None
+    return bool(
+        length >= SURVIVAL_SHARE * still["length_mean"] and abs(distance) < DISTANCE_SHARE * expert
+    )

@@ -145,8 +145,8 @@ def cells_markdown(results: Sequence[RunResult]) -> str:
     fidelity columns (episode length, x distance, expert-action error), queries used
     and wall minutes; all means over seeds."""
     names = ["env", "method", "budget", "demos", "seeds", "final return (mean)", "min - max",
-             "normalised (mean)", *(name for _, name, _ in FIDELITY), "queries used (mean)",
-             "wall min (mean)"]  # fmt: skip
+             "normalised (mean)", *(name for _, name, _ in FIDELITY), "stand still (runs)",
+             "queries used (mean)", "wall min (mean)"]  # fmt: skip
     lines = ["| " + " | ".join(names) + " |", "|" + " --- |" * len(names)]
     for (env, method, budget, demos), runs in group_by(results).items():
         returns = [r.final("eval/return_mean") for r in runs]
@@ -156,10 +156,24 @@ def cells_markdown(results: Sequence[RunResult]) -> str:
             f"| {env} | {method} | {budget_label(budget)} | {demos} | {len(runs)} "
             f"| {statistics.fmean(returns):.1f} | {min(returns):.1f} - {max(returns):.1f} "
             f"| {_number(_mean_of(runs, 'eval/normalised'))} | {fidelity} "
-            f"| {_number(_mean_of(runs, 'oracle/queries_used'), ',.0f')} "
+            f"| {_standing(runs)} | {_number(_mean_of(runs, 'oracle/queries_used'), ',.0f')} "
             f"| {_number(wall, '.1f')} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _stands_still(run: RunResult) -> bool | None:
+    from hoil.experiments.fidelity import stands_still
+
+    row = run.rows[-1] if run.rows else {}
+    return stands_still(run.config["env"], row.get("eval/length_mean"),
+                        row.get("eval/forward_distance"))  # fmt: skip
+
+
+def _standing(runs: Sequence[RunResult]) -> str:
+    """How many of ``runs`` end standing still (:func:`~hoil.experiments.fidelity.stands_still`)."""
+    flags = [_stands_still(r) for r in runs]
+    return "-" if all(f is None for f in flags) else f"{sum(bool(f) for f in flags)} of {len(runs)}"
 
 
 def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",)) -> str:
@@ -205,8 +219,9 @@ def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",
 
 def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
     """One row per run for ``scores.json``: its cell, seed and steps, the final
-    evaluation's return, normalised score and fidelity numbers, the queries it used,
-    the expert whose return is 1 on the normalised scale, and the hoil revision that
+    evaluation's return, normalised score and fidelity numbers, whether it stands
+    still (:func:`~hoil.experiments.fidelity.stands_still`), the queries it used, the
+    expert whose return is 1 on the normalised scale, and the hoil revision that
     trained it (``None`` where a number was not logged)."""
 
     def final(r: RunResult, key: str) -> float | None:
@@ -227,6 +242,7 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
             "forward_distance": final(r, "eval/forward_distance"),
             "expert_action_error": final(r, "eval/expert_action_error"),
             "queries_used": final(r, "oracle/queries_used"),
+            "stands_still": _stands_still(r),
             "expert": r.setting("data.expert") or "expert",
             "revision": r.revision,
         }
