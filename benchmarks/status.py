@@ -51,16 +51,18 @@ def _standing(rows: list[dict[str, Any]]) -> str:
     """How many runs end standing still (:func:`hoil.experiments.fidelity.stands_still`
     on their final length and distance)."""
     from hoil.experiments.fidelity import stands_still
+    from hoil.experiments.results.tables import standing_count
 
-    flags = [stands_still(r["env"], r.get("length_mean"), r.get("forward_distance")) for r in rows]
-    return "-" if all(f is None for f in flags) else f"{sum(bool(f) for f in flags)} of {len(rows)}"
+    return standing_count(
+        [stands_still(r["env"], r.get("length_mean"), r.get("forward_distance")) for r in rows]
+    )
 
 
 def _fmt(value: float, spec: str) -> str:
     return "-" if value is None or math.isnan(value) else format(value, spec)
 
 
-def references(env: str, expert: str) -> dict[str, str]:
+def references(env: str, expert: str) -> dict[str, tuple[float, str]]:
     """The card's reference policies on the normalised scale of ``expert`` (0 random,
     1 the expert whose demonstrations the runs used), each with what it does (episode
     length, x distance) where the card records it: stand still, pi_1 and the expert."""
@@ -87,7 +89,7 @@ def references(env: str, expert: str) -> dict[str, str]:
         if "forward_distance_mean" in entry:
             does.append(f"{entry['forward_distance_mean']:.2f} m")
         score = (entry["return_mean"] - low) / (high - low)
-        out[name] = f"{score:.3f}" + (f" ({', '.join(does)})" if does else "")
+        out[name] = score, (f" ({', '.join(does)})" if does else "")
     return out
 
 
@@ -138,7 +140,8 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
                 f"| {_standing(mine)} |"
             )
         if refs:
-            lines += ["", "References: " + ", ".join(f"{k} {v}" for k, v in refs.items())
+            lines += ["", "References: " + ", ".join(f"{k} {score:.3f}{does}"
+                                                    for k, (score, does) in refs.items())
                       + "; random 0."]  # fmt: skip
         lines.append("")
         figure = folder / f"status-{env}.png"
@@ -149,7 +152,9 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
     return lines, figures
 
 
-def _figure(cell: list[dict[str, Any]], refs: dict[str, str], path: Path, title: str) -> Path:
+def _figure(
+    cell: list[dict[str, Any]], refs: dict[str, tuple[float, str]], path: Path, title: str
+) -> Path:
     from hoil.experiments.plots import (
         method_colour,
         new_figure,
@@ -165,7 +170,7 @@ def _figure(cell: list[dict[str, Any]], refs: dict[str, str], path: Path, title:
     ax.set_xticks(range(len(cell)), [r["method"] for r in cell], rotation=45, ha="right")
     ax.set_ylabel("final normalised return (IQM, 95% CI)")
     ax.set_title(title, fontsize=8)
-    lines = {name: float(text.split()[0]) for name, text in refs.items() if name != "the expert"}
+    lines = {name: score for name, (score, _) in refs.items() if name != "the expert"}
     reference_lines(ax, {**lines, "expert": 1.0}, ".2f")
     outside_legend(fig, [ax])
     return save_figure(fig, path)

@@ -60,7 +60,7 @@ def evaluate(
     episodes run beside it: the first k of 50 re-measure exactly. ``max_steps``
     truncates an episode (``None``: the env's own time limit).
     """
-    return evaluate_episodes(actor, split, acts_on, episodes, seed, max_steps)[0]
+    return run_episodes(actor, split, acts_on, episodes, seed, max_steps)["returns"]
 
 
 def evaluate_episodes(

@@ -264,16 +264,21 @@ def export(
     return card
 
 
+def role_actor(split: Any, folder: Path, role: str) -> tuple[Any, str]:
+    """The actor of card role ``role`` in ``folder`` (one split's zoo folder) and the
+    view it acts on: the uniform random policy on the card's view for ``random``,
+    else the role's ``.npz``."""
+    if role == "random":
+        card = json.loads((folder / "card.json").read_text())
+        return random_actor(split, card["acts_on"]), card["acts_on"]
+    policy = ZooPolicy.load(folder / f"{role}.npz")
+    return policy.act, policy.acts_on
+
+
 def remeasure(split_name: str, role: str, episodes: int, zoo: Path | None = None) -> np.ndarray:
     """Returns of the first ``episodes`` card episodes of a shipped policy (for the tests)."""
     split = load_split(split_name)
-    root = zoo or zoo_dir()
-    if role == "random":
-        card = json.loads((root / split.name / "card.json").read_text())
-        actor, acts_on = random_actor(split, card["acts_on"]), card["acts_on"]
-    else:
-        policy = ZooPolicy.load(root / split.name / f"{role}.npz")
-        actor, acts_on = policy.act, policy.acts_on
+    actor, acts_on = role_actor(split, (zoo or zoo_dir()) / split.name, role)
     max_steps = ATARI_EVAL_MAX_STEPS if isinstance(split, AtariSplit) else None
     return evaluate(actor, split, acts_on, episodes, EXPORT_SEED, max_steps)
 

@@ -170,18 +170,14 @@ def _policy_fidelity(
     """Each card policy's episode length and x distance on the card's episodes
     (``random`` and every role with its ``.npz`` in ``folder``), acting as the card's
     returns were measured: what the expert's 1 and pi_1's score look like."""
-    from hoil.zoo.acting import fidelity_entry, random_actor, run_episodes
-    from hoil.zoo.policy import ZooPolicy
+    from hoil.zoo.acting import fidelity_entry, run_episodes
+    from hoil.zoo.export import role_actor
 
     measured = []
     for role in card["policies"]:
-        if role == "random":
-            actor, acts_on = random_actor(split, card["acts_on"]), card["acts_on"]
-        elif (folder / f"{role}.npz").is_file():
-            policy = ZooPolicy.load(folder / f"{role}.npz")
-            actor, acts_on = policy.act, policy.acts_on
-        else:
+        if role != "random" and not (folder / f"{role}.npz").is_file():
             continue
+        actor, acts_on = role_actor(split, folder, role)
         measured.append(
             (role, fidelity_entry(run_episodes(actor, split, acts_on, episodes, seed, max_steps)))
         )

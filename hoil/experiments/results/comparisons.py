@@ -89,6 +89,7 @@ def compare_cells(
 
     from hoil.experiments.results.intervals import interval_estimates
 
+    baselines = _baselines() - {method}
     rows: list[dict[str, Any]] = []
     for (env, budget, demos), scores_of in sorted(cells.items()):
         if method not in scores_of:
@@ -126,9 +127,9 @@ def compare_cells(
                 }
             cell.append(row)
         cell.sort(key=lambda r: (r["method"] != method, -r["iqm"], r["method"]))
-        baselines = [r for r in cell if r["method"] in _baselines() and r["method"] != method]
-        if baselines:
-            baselines[0]["best_baseline"] = True
+        ranked = [r for r in cell if r["method"] in baselines]
+        if ranked:
+            ranked[0]["best_baseline"] = True
         rows += cell
     return rows
 

@@ -59,13 +59,12 @@ def score_table(
     import numpy as np
     from rliable import metrics
 
+    from hoil.experiments.results.comparisons import cells_from_runs
     from hoil.experiments.results.intervals import interval_estimates
 
     per_algorithm: dict[tuple[str, float, int], dict[str, list[float]]] = defaultdict(dict)
-    for (env, method, budget, demos), runs in group_by(results).items():
-        scores = [r.final(key) for r in runs if key in r.rows[-1]]
-        scores = [s for s in scores if not math.isnan(s)]
-        if scores:
+    for (env, budget, demos), by_method in cells_from_runs(results, key).items():
+        for method, scores in by_method.items():
             per_algorithm[(method, budget, demos)][env] = scores
     rows = []
     for (method, budget, demos), tasks in sorted(per_algorithm.items()):
@@ -172,8 +171,14 @@ def _stands_still(run: RunResult) -> bool | None:
 
 def _standing(runs: Sequence[RunResult]) -> str:
     """How many of ``runs`` end standing still (:func:`~hoil.experiments.fidelity.stands_still`)."""
-    flags = [_stands_still(r) for r in runs]
-    return "-" if all(f is None for f in flags) else f"{sum(bool(f) for f in flags)} of {len(runs)}"
+    return standing_count([_stands_still(r) for r in runs])
+
+
+def standing_count(flags: Sequence[bool | None]) -> str:
+    """``"k of n"`` runs that stand still, or ``"-"`` where none could be told."""
+    if all(f is None for f in flags):
+        return "-"
+    return f"{sum(bool(f) for f in flags)} of {len(flags)}"
 
 
 def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",)) -> str:
