@@ -78,6 +78,45 @@ def test_training_checkpoints_resume_and_extract_the_sb3_actor(tmp_path: Path) -
         train(other, log=lambda _: None)
 
 
+def test_sac_recipe_trains_resumes_with_its_replay_buffer_and_ships_a_squashed_actor(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Humanoid's recipe is SAC: a short run (learning after 200 steps) resumes with the
+    data it had collected, and its shipped actor acts as SB3's predict does."""
+    import dataclasses
+
+    from stable_baselines3 import SAC
+
+    from hoil.zoo import recipes
+
+    recipe = recipes.RECIPES["Humanoid"]
+    assert recipe.algorithm == "SAC" and recipe.to_dict()["sac"]["ent_coef"] == "auto"
+    short = dataclasses.replace(
+        recipe, sac={**recipe.sac, "learning_starts": 200, "buffer_size": 2_000},
+        eval_episodes=1, dense_until=0)  # fmt: skip
+    monkeypatch.setitem(recipes.RECIPES, "Humanoid", short)
+    train(TrainRun("Humanoid", 0, tmp_path, total_steps=300, checkpoint_every=300), print)
+    state = train(TrainRun("Humanoid", 0, tmp_path, total_steps=600, checkpoint_every=300), print)
+    assert state["step"] == 600
+    ckpt = tmp_path / state["checkpoint"]
+    model = SAC.load(ckpt / "model.zip", device="cpu")
+    model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+    assert model.replay_buffer.size() == 600  # the first segment's 300 steps kept
+    assert model.num_timesteps == 600 and model._n_updates > 300  # it learned in both
+    actor = ZooPolicy.load(tmp_path / "candidates" / "step_600.npz")
+    assert actor.header.squash
+    obs = np.random.default_rng(0).normal(size=(8, *actor.observation_shape))
+    expected, _ = model.predict(obs.astype(np.float32), deterministic=True)
+    np.testing.assert_allclose(actor.act(obs), expected, atol=1e-5)
+    low, high = model.action_space.low, model.action_space.high
+    sampled = actor.act(obs, np.random.default_rng(1), deterministic=False)
+    assert np.all(sampled >= low) and np.all(sampled <= high)
+    assert not np.allclose(sampled, expected)
+    (ckpt / "replay_buffer.pkl").unlink()
+    with pytest.raises(HoilError, match=r"lacks replay_buffer\.pkl; cannot resume"):
+        train(TrainRun("Humanoid", 0, tmp_path, total_steps=900, checkpoint_every=300), print)
+
+
 def _hopper() -> Any:
     import gymnasium as gym
 

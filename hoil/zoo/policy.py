@@ -1,9 +1,16 @@
 """A trained actor in a small, self-contained file: the zoo's policy format.
 
 A zoo policy is one ``.npz``: the observation normaliser of training (VecNormalize's
-running mean and variance), the actor's weights (SB3 ``ActorCriticPolicy``:
-``mlp_extractor.policy_net`` then ``action_net``, plus ``log_std`` for continuous
-actions) and a JSON header. The critic and the optimiser state are left out:
+running mean and variance), the actor's weights and a JSON header. Two actors are
+read from SB3:
+
+- PPO's ``ActorCriticPolicy``: ``mlp_extractor.policy_net`` then ``action_net``, plus
+  a state-independent ``log_std`` for continuous actions; actions are the Gaussian's
+  mean (or a sample) clipped to the action box.
+- SAC's ``Actor`` (header ``squash``): ``latent_pi`` then ``mu`` and a state-dependent
+  ``log_std`` head; actions are ``tanh`` of the mean (or of a sample), rescaled from
+  [-1, 1] to the action box, as SAC trains them.
+ The critic and the optimiser state are left out:
 acting needs neither, and the file is a few hundred kB instead of megabytes.
 
 Example::
@@ -47,6 +54,9 @@ class PolicyHeader:
     obs_epsilon: float
     step: int
     """Env steps of training when this actor was saved."""
+    squash: bool = False
+    """Whether actions are ``tanh``-squashed into the box (SAC) rather than clipped
+    (PPO). Files written before SAC joined the zoo lack it: PPO."""
 
 
 class ZooPolicy:
@@ -63,9 +73,16 @@ class ZooPolicy:
         for i in range(n_hidden):
             layers += [_linear(arrays[f"hidden_{i}_w"], arrays[f"hidden_{i}_b"])]
             layers += [_ACTIVATIONS[header.activation]()]
-        layers.append(_linear(arrays["head_w"], arrays["head_b"]))
-        self._net = nn.Sequential(*layers).eval()
+        self._body = nn.Sequential(*layers).eval()
+        self._head = _linear(arrays["head_w"], arrays["head_b"]).eval()
         self._log_std = torch.as_tensor(arrays["log_std"]) if "log_std" in arrays else None
+        self._log_std_head = (
+            _linear(arrays["log_std_w"], arrays["log_std_b"]).eval()
+            if "log_std_w" in arrays
+            else None
+        )
+        if header.squash and self._log_std_head is None:
+            raise KeyError("log_std_w (a squashed policy's log-std head)")
         self._low = arrays.get("action_low")
         self._high = arrays.get("action_high")
         self._arrays = arrays
@@ -101,7 +118,10 @@ class ZooPolicy:
             )
         clip = self.header.obs_clip
         normed = torch.clamp((obs - self._mean) / self._std, -clip, clip).float()
-        out = self._net(normed).numpy()
+        latent = self._body(normed)
+        out = self._head(latent).numpy()
+        if self.header.squash:
+            return self._squashed(out, latent, greedy, rng)
         if self.header.action == "discrete":
             if greedy:
                 return out.argmax(axis=1)
@@ -115,24 +135,52 @@ class ZooPolicy:
             out = out + np.exp(self._log_std.numpy()) * _need(rng).standard_normal(out.shape)
         return np.clip(out, self._low, self._high).astype(np.float32)
 
+    def _squashed(
+        self,
+        mean: np.ndarray,
+        latent: torch.Tensor,
+        greedy: bool,
+        rng: np.random.Generator | None,
+    ) -> np.ndarray:
+        """SAC's action: ``tanh(mean)`` or ``tanh(mean + std * eps)`` in [-1, 1], then the
+        box ``low + (a + 1) (high - low) / 2`` (SB3's ``unscale_action``).
+
+        The log-std is clamped to [-20, 2] as SB3's actor does (``LOG_STD_MIN/MAX``).
+        """
+        if not greedy:
+            assert self._log_std_head is not None
+            log_std = np.clip(self._log_std_head(latent).numpy(), -20.0, 2.0)
+            mean = mean + np.exp(log_std) * _need(rng).standard_normal(mean.shape)
+        unit = np.tanh(mean)
+        low, high = self._low, self._high
+        return (low + 0.5 * (unit + 1.0) * (high - low)).astype(np.float32)
+
     # ------------------------------------------------------------------ files
 
     @classmethod
     def from_sb3(cls, model: Any, obs_rms: Any, header: PolicyHeader) -> ZooPolicy:
-        """Extract the actor of an SB3 PPO ``model`` with VecNormalize stats ``obs_rms``."""
-        policy = model.policy
+        """Extract the actor of an SB3 PPO or SAC ``model`` with VecNormalize stats
+        ``obs_rms``; ``header.squash`` must say which (SAC: True)."""
         arrays: dict[str, np.ndarray] = {
             "obs_mean": np.asarray(obs_rms.mean, dtype=np.float64),
             "obs_var": np.asarray(obs_rms.var, dtype=np.float64),
         }
-        linears = [m for m in policy.mlp_extractor.policy_net if isinstance(m, nn.Linear)]
+        if header.squash:  # SAC's Actor
+            actor = model.actor
+            body, head = actor.latent_pi, actor.mu
+            arrays["log_std_w"] = _numpy(actor.log_std.weight)
+            arrays["log_std_b"] = _numpy(actor.log_std.bias)
+        else:  # PPO's ActorCriticPolicy
+            body, head = model.policy.mlp_extractor.policy_net, model.policy.action_net
+        linears = [m for m in body if isinstance(m, nn.Linear)]
         for i, layer in enumerate(linears):
-            arrays[f"hidden_{i}_w"] = layer.weight.detach().cpu().numpy().copy()
-            arrays[f"hidden_{i}_b"] = layer.bias.detach().cpu().numpy().copy()
-        arrays["head_w"] = policy.action_net.weight.detach().cpu().numpy().copy()
-        arrays["head_b"] = policy.action_net.bias.detach().cpu().numpy().copy()
+            arrays[f"hidden_{i}_w"] = _numpy(layer.weight)
+            arrays[f"hidden_{i}_b"] = _numpy(layer.bias)
+        arrays["head_w"] = _numpy(head.weight)
+        arrays["head_b"] = _numpy(head.bias)
         if header.action == "box":
-            arrays["log_std"] = policy.log_std.detach().cpu().numpy().copy()
+            if not header.squash:
+                arrays["log_std"] = _numpy(model.policy.log_std)
             arrays["action_low"] = np.asarray(model.action_space.low, dtype=np.float32)
             arrays["action_high"] = np.asarray(model.action_space.high, dtype=np.float32)
         return cls(header, arrays)
@@ -174,6 +222,10 @@ def _linear(weight: np.ndarray, bias: np.ndarray) -> nn.Linear:
         layer.weight.copy_(torch.as_tensor(weight))
         layer.bias.copy_(torch.as_tensor(bias))
     return layer
+
+
+def _numpy(tensor: torch.Tensor) -> np.ndarray:
+    return tensor.detach().cpu().numpy().copy()
 
 
 def _need(rng: np.random.Generator | None) -> np.random.Generator:

@@ -1,8 +1,13 @@
-"""Training recipes of the zoo's experts: one PPO configuration per env family.
+"""Training recipes of the zoo's experts: one SB3 configuration per env family.
 
-Why PPO everywhere: on this project's reference machine (2 CPU cores) SB3's SAC
-runs at about 65 env steps/s on Hopper, PPO with 8 sub-envs at about 2,300; PPO
+Why PPO almost everywhere: on this project's reference machine (2 CPU cores) SB3's
+SAC runs at about 65 env steps/s on Hopper, PPO with 8 sub-envs at about 2,300; PPO
 with a few million steps reaches the experts the zoo needs in tens of minutes.
+Humanoid is the exception: PPO's 1M-step expert (return 611) stays up 129 steps
+and goes 0.5 m, so it does not walk, and standing still scores 0.70 of it. Its
+recipe is SAC with rl-zoo3's MuJoCo settings (256x256 ReLU, batch 256, 10k random
+warm-up steps, automatic entropy), which walks within 1M steps at the cost of
+hours of CPU; the run checkpoints its replay buffer so that it resumes.
 The starting points are the CleanRL / SB3 defaults for MuJoCo (64x64 tanh, GAE,
 observation and reward normalisation, a linearly annealed learning rate) and the
 PPO Atari settings (128 steps x 8 envs, 4 epochs, entropy 0.01), with RAM
@@ -25,11 +30,12 @@ from typing import Any, Literal
 from hoil.errors import HoilError
 
 ActsOn = Literal["state", "learner", "expert"]
+Algorithm = Literal["PPO", "SAC"]
 
 
 @dataclass(frozen=True)
 class Recipe:
-    """How to train one family's expert (SB3 PPO)."""
+    """How to train one family's expert (SB3 PPO, or SAC where PPO does not reach it)."""
 
     family: str
     """Split family, e.g. ``"Hopper"``; the env version is the split's."""
@@ -42,6 +48,10 @@ class Recipe:
     ppo: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments of ``stable_baselines3.PPO`` (``learning_rate`` is the
     initial value of a linear decay to 0)."""
+    algorithm: Algorithm = "PPO"
+    sac: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of ``stable_baselines3.SAC`` (``algorithm="SAC"``; constant
+    learning rate, one sub-env)."""
     net_arch: tuple[int, ...] = (64, 64)
     """Hidden sizes of the actor and of the critic (separate networks)."""
     activation: Literal["tanh", "relu"] = "tanh"
@@ -66,20 +76,21 @@ class Recipe:
     a greedy policy can loop without acting)."""
 
     def to_dict(self) -> dict[str, Any]:
+        sac = self.algorithm == "SAC"
         return {
             "family": self.family,
-            "algorithm": "PPO",
+            "algorithm": self.algorithm,
             "total_steps": self.total_steps,
             "acts_on": self.acts_on,
             "n_envs": self.n_envs,
-            "ppo": dict(self.ppo),
+            **({"sac": dict(self.sac)} if sac else {"ppo": dict(self.ppo)}),
             "net_arch": list(self.net_arch),
             "activation": self.activation,
             "log_std_init": self.log_std_init,
             "normalize_observation": self.obs_scale is None,
             "observation_scale": self.obs_scale,
             "normalize_reward": self.normalize_reward,
-            "learning_rate_schedule": "linear to 0",
+            "learning_rate_schedule": "constant" if sac else "linear to 0",
             "checkpoint_every": self.checkpoint_every,
             "dense_checkpoints": {"every": self.dense_every, "until": self.dense_until},
             "eval_episodes": self.eval_episodes,
@@ -113,6 +124,18 @@ _ATARI_RAM_PPO: dict[str, Any] = {
     "max_grad_norm": 0.5,
 }
 
+_MUJOCO_SAC: dict[str, Any] = {
+    "learning_rate": 3e-4,
+    "buffer_size": 1_000_000,
+    "learning_starts": 10_000,
+    "batch_size": 256,
+    "tau": 0.005,
+    "gamma": 0.99,
+    "train_freq": 1,
+    "gradient_steps": 1,
+    "ent_coef": "auto",
+}
+
 RECIPES: dict[str, Recipe] = {
     recipe.family: recipe
     for recipe in (
@@ -122,7 +145,17 @@ RECIPES: dict[str, Recipe] = {
         # find the swimming gait (rl-zoo3 uses 0.9999 as well).
         Recipe("Swimmer", total_steps=1_000_000, ppo={**_MUJOCO_PPO, "gamma": 0.9999}),
         Recipe("Reacher", total_steps=1_000_000, ppo=_MUJOCO_PPO, checkpoint_every=50_000),
-        Recipe("Humanoid", total_steps=1_000_000, ppo=_MUJOCO_PPO, net_arch=(256, 256)),
+        Recipe(
+            "Humanoid",
+            total_steps=1_000_000,
+            algorithm="SAC",
+            sac=_MUJOCO_SAC,
+            n_envs=1,
+            net_arch=(256, 256),
+            activation="relu",
+            normalize_reward=False,
+            obs_scale=1.0,  # rl-zoo3's SAC reads raw MuJoCo observations
+        ),
         *(
             Recipe(
                 game,

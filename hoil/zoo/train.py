@@ -1,10 +1,13 @@
-"""Train a zoo expert with SB3 PPO: resumable, checkpointed, every checkpoint evaluated.
+"""Train a zoo expert with SB3 (PPO, or SAC): resumable, checkpointed, every checkpoint
+evaluated.
 
 A run folder holds::
 
     config.json          the recipe, seed, and every invocation (command, versions)
     state.json           the latest complete checkpoint (written last, atomically)
-    checkpoints/step_N/  model.zip + vecnormalize.pkl of that checkpoint (the two latest)
+    checkpoints/step_N/  model.zip + vecnormalize.pkl of that checkpoint (the two latest),
+                         and SAC's replay_buffer.pkl (an off-policy learner resumes
+                         with its data, or it would restart from an empty buffer)
     candidates/step_N.npz  the actor of every checkpoint (:class:`ZooPolicy`)
     evaluations.json     the evaluation of every checkpoint (true return, fixed seeds)
     progress-N.csv       SB3's training log of the segment that started at step N
@@ -71,6 +74,9 @@ class TrainRun:
         return recipe_for(load_split(self.split).family)
 
 
+REPLAY_BUFFER = "replay_buffer.pkl"
+
+
 def _header(run: TrainRun, recipe: Recipe, action_kind: str, step: int) -> PolicyHeader:
     split = load_split(run.split)
     return PolicyHeader(
@@ -83,6 +89,7 @@ def _header(run: TrainRun, recipe: Recipe, action_kind: str, step: int) -> Polic
         obs_clip=10.0,
         obs_epsilon=1e-8,
         step=step,
+        squash=recipe.algorithm == "SAC",
     )
 
 
@@ -141,7 +148,6 @@ def _read_json(path: Path) -> Any:
 
 def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
     """Train (or continue) ``run``; returns the final state (step, wall time, last eval)."""
-    from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
@@ -193,26 +199,13 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
     if state["step"]:
         ckpt = out / state["checkpoint"]
         venv = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), venv)
-        model = PPO.load(ckpt / "model.zip", env=venv, device="cpu")
+        model = _load_model(recipe, ckpt, venv)
         log(f"{out}: resuming at step {state['step']}")
     else:
         venv = VecNormalize(
             venv, norm_obs=recipe.obs_scale is None, norm_reward=recipe.normalize_reward
         )
-        ppo = dict(recipe.ppo)
-        model = PPO(
-            "MlpPolicy",
-            venv,
-            learning_rate=LinearSchedule(ppo.pop("learning_rate")),
-            seed=run.seed,
-            device="cpu",
-            policy_kwargs={
-                "net_arch": {"pi": list(recipe.net_arch), "vf": list(recipe.net_arch)},
-                "activation_fn": {"tanh": nn.Tanh, "relu": nn.ReLU}[recipe.activation],
-                "log_std_init": recipe.log_std_init,
-            },
-            **ppo,
-        )
+        model = _new_model(recipe, venv, run.seed)
     model.set_logger(configure(str(out / f"progress-{state['step']}"), ["csv"]))
     action_kind = "discrete" if hasattr(venv.action_space, "n") else "box"
     split = load_split(run.split)
@@ -241,6 +234,8 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
         ckpt.mkdir(parents=True)
         model.save(ckpt / "model.zip")
         venv.save(str(ckpt / "vecnormalize.pkl"))
+        if recipe.algorithm == "SAC":
+            model.save_replay_buffer(ckpt / REPLAY_BUFFER)
         wall = wall_before + time.monotonic() - started
         evaluations.append(
             {
@@ -298,6 +293,52 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
         checkpoint(model.num_timesteps)
     venv.close()
     return {**state, "evaluation": evaluations[-1]}
+
+
+def _new_model(recipe: Recipe, venv: Any, seed: int) -> Any:
+    """A fresh SB3 learner of the recipe's algorithm on ``venv``."""
+    from stable_baselines3 import PPO, SAC
+
+    activation = {"tanh": nn.Tanh, "relu": nn.ReLU}[recipe.activation]
+    if recipe.algorithm == "SAC":
+        return SAC(
+            "MlpPolicy",
+            venv,
+            seed=seed,
+            device="cpu",
+            policy_kwargs={"net_arch": list(recipe.net_arch), "activation_fn": activation},
+            **recipe.sac,
+        )
+    ppo = dict(recipe.ppo)
+    return PPO(
+        "MlpPolicy",
+        venv,
+        learning_rate=LinearSchedule(ppo.pop("learning_rate")),
+        seed=seed,
+        device="cpu",
+        policy_kwargs={
+            "net_arch": {"pi": list(recipe.net_arch), "vf": list(recipe.net_arch)},
+            "activation_fn": activation,
+            "log_std_init": recipe.log_std_init,
+        },
+        **ppo,
+    )
+
+
+def _load_model(recipe: Recipe, ckpt: Path, venv: Any) -> Any:
+    """The learner of checkpoint ``ckpt``, with SAC's replay buffer; one-line error if
+    the checkpoint lacks a part."""
+    from stable_baselines3 import PPO, SAC
+
+    needed = ["model.zip"] + ([REPLAY_BUFFER] if recipe.algorithm == "SAC" else [])
+    missing = [name for name in needed if not (ckpt / name).is_file()]
+    if missing:
+        raise HoilError(f"{ckpt}: checkpoint lacks {', '.join(missing)}; cannot resume")
+    if recipe.algorithm == "SAC":
+        model = SAC.load(ckpt / "model.zip", env=venv, device="cpu")
+        model.load_replay_buffer(ckpt / REPLAY_BUFFER)
+        return model
+    return PPO.load(ckpt / "model.zip", env=venv, device="cpu")
 
 
 def evaluations_of(run_dir: Path) -> list[dict[str, Any]]:
