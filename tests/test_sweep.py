@@ -18,6 +18,7 @@ import pytest
 from hoil.algorithms.registry import METHODS
 from hoil.cli import main
 from hoil.experiments.sweeps.presets import PRESETS, SCALES, build_grid, preset_grid
+from hoil.experiments.sweeps.reuse import reuse_cells
 from hoil.experiments.sweeps.sweep import SweepLock, run_sweep
 from hoil.testing import metric_rows_without_wall_time, random_zoo_policy
 
@@ -214,6 +215,43 @@ def test_a_folder_of_another_grid_is_refused(tiny, capsys) -> None:
     flags, whole = tiny
     assert main([*flags, "--seeds", "0", "--out", str(whole)]) == 1
     assert "another grid (seeds)" in capsys.readouterr().err
+
+
+def test_reuse_copies_the_finished_cells_of_the_same_config_only(
+    tiny, tmp_path: Path, capsys
+) -> None:
+    flags, whole = tiny
+    out = tmp_path / "reusing"
+    assert main([*flags, "--out", str(out), "--reuse", str(whole)]) == 0
+    captured = capsys.readouterr()
+    assert "2 done (skipped; 2 reused now), 0 to resume, 0 new" in captured.err
+    assert "2 reused" in captured.out and "reused from" in captured.err
+    for name in CELLS:  # copied whole, not trained again
+        assert (out / name / "metrics.csv").read_bytes() == (
+            whole / name / "metrics.csv"
+        ).read_bytes()
+    assert json.loads((out / "sweep.json").read_text())["reused"] == {n: str(whole) for n in CELLS}
+    # Another config (two evaluation episodes, not one) takes nothing from it.
+    policy = flags[flags.index("--expert") + 1]
+    other, _ = build_grid(None, None, None, {
+        "envs": ["Hopper"], "methods": ["gail"], "budget_ratios": [0.25], "seeds": [0, 1],
+        "steps": 2048, "demos": [2], "settings": {
+            "schedule": {"segment_steps": 512}, "evaluation": {"episodes": 2},
+            "data": {"evolving": 2, "expert": policy, "pi1": policy},
+            "ppo": {"n_envs": 2}}})  # fmt: skip
+    assert [c.name for c in other.cells()] == list(CELLS)
+    assert reuse_cells(other.cells(), tmp_path / "other", [whole]) == {}
+    assert not (tmp_path / "other").exists()
+    # A finished cell whose config was edited is refused, never reported as the grid's.
+    path = out / CELLS[1] / "config.json"
+    record = json.loads(path.read_text())
+    record["config"]["seed"] = 7
+    path.write_text(json.dumps(record))
+    assert main([*flags, "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds a finished run of another config (seed)" in err[0]
+    assert main([*flags, "--out", str(tmp_path / "new"), "--reuse", str(tmp_path)]) == 1
+    assert "not a sweep folder (no sweep.json)" in capsys.readouterr().err
 
 
 @pytest.mark.slow

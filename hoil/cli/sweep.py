@@ -60,6 +60,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     sweep.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
     sweep.add_argument("--cpus-per-task", type=_positive_int, default=1,
                        help="Ray num_cpus (and torch threads) per cell")  # fmt: skip
+    sweep.add_argument("--reuse", action="append", type=Path, default=[], metavar="SWEEP_DIR",
+                       help="copy the cells this sweep finished with the same config "
+                       "instead of training them (repeatable)")  # fmt: skip
     sweep.add_argument("--dry-run", action="store_true", help="list the cells, run nothing")
     sweep.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                        help="progress bar (default: when stderr is a terminal)")  # fmt: skip
@@ -100,10 +103,11 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
         return
     show = sys.stderr.isatty() if args.progress is None else args.progress
     outcome = run_sweep(grid, out, args.workers, args.backend, args.address, args.cpus_per_task,
-                        progress=show)  # fmt: skip
+                        progress=show, reuse=args.reuse)  # fmt: skip
     print(
         f"{out}: {outcome.total} cells: {len(outcome.skipped)} were done, "
-        f"{len(outcome.finished)} finished now ({len(outcome.resumed)} resumed), "
+        f"{len(outcome.finished)} finished now ({len(outcome.resumed)} resumed, "
+        f"{len(outcome.reused)} reused), "
         f"{len(outcome.failed)} failed; next: hoil report {out}"
     )
     if outcome.failed:

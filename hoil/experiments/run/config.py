@@ -221,3 +221,14 @@ def check_ppo_config(ppo: PPOConfig) -> None:
     for name in ("normalize_observations", "normalizer_from_pi1"):
         if not isinstance(getattr(ppo, name), bool):
             refuse(name, "true or false")
+
+
+def flat_config(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"data": {"demos": 20}}`` -> ``{"data.demos": 20}`` (method options stay whole)."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict) and key != "method_options":
+            out.update(flat_config(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out

@@ -36,7 +36,7 @@ from hoil.experiments.run.checkpoint import (
     save_checkpoint,
     write_offline_state,
 )
-from hoil.experiments.run.config import EVAL_SEED, RunConfig
+from hoil.experiments.run.config import EVAL_SEED, RunConfig, flat_config
 from hoil.experiments.run.logs import (
     configure_logger,
     log_evaluation,
@@ -105,8 +105,8 @@ class Run:
             if has_checkpoint:
                 raise HoilError(f"{path}: unreadable run config ({one_line(err)})") from None
             return None
-        mine = _flat(json.loads(json.dumps(self.config.to_dict())))
-        theirs = _flat(theirs)
+        mine = flat_config(json.loads(json.dumps(self.config.to_dict())))
+        theirs = flat_config(theirs)
         changed = sorted(
             k
             for k in mine.keys() | theirs.keys()
@@ -435,14 +435,3 @@ def default_run_folder(config: RunConfig) -> Path:
     from hoil.paths import cache_dir
 
     return cache_dir() / "runs" / config.name
-
-
-def _flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"data": {"demos": 20}}`` -> ``{"data.demos": 20}`` (method options stay whole)."""
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, dict) and key != "method_options":
-            out.update(_flat(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out

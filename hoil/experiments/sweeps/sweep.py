@@ -7,13 +7,16 @@ Sweep folder::
     Hopper-v5/iwre/b0.25/demos20/seed0/   one run folder per cell (see
                       :mod:`hoil.experiments.run`), plus done.json and log.txt
 
-Running the same command again continues a sweep: done cells are skipped,
-started ones resume from their last checkpoint (a run resumes to the same
-numbers, so a killed sweep ends with the metrics of an uninterrupted one), new
-ones start. A second sweep on a folder whose lock is held is refused.
+Running the same command again continues a sweep: done cells are skipped (each
+checked to be a run of its cell's config), started ones resume from their last
+checkpoint (a run resumes to the same numbers, so a killed sweep ends with the
+metrics of an uninterrupted one), new ones start. A second sweep on a folder whose
+lock is held is refused.
 
 The datasets every cell needs are made before any worker starts, one at a time,
-so that parallel workers never write one dataset folder at once.
+so that parallel workers never write one dataset folder at once. ``reuse``
+folders (``--reuse``) lend their finished cells of the same config
+(:mod:`hoil.experiments.sweeps.reuse`).
 """
 
 from __future__ import annotations
@@ -80,19 +83,34 @@ class SweepOutcome:
 
     total: int
     skipped: list[str] = field(default_factory=list)
+    reused: dict[str, str] = field(default_factory=dict)
+    """Cells copied from another sweep (``--reuse``) this call: name -> source folder."""
     resumed: list[str] = field(default_factory=list)
     finished: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
 
 
-def _record(folder: Path, grid: SweepGrid, cells: list[Cell], backend: str) -> None:
-    """Write ``sweep.json``; refuse a folder that holds a sweep of another grid."""
+def _record(
+    folder: Path,
+    grid: SweepGrid,
+    cells: list[Cell],
+    backend: str,
+    reused: dict[str, str] | None = None,
+) -> None:
+    """Write ``sweep.json``; refuse a folder that holds a sweep of another grid.
+
+    ``reused`` (cell name -> source folder) joins the record's ``reused`` map, which
+    keeps the cells reused by earlier calls too.
+    """
     path = folder / "sweep.json"
     mine = grid.to_dict()
+    earlier: dict[str, str] = {}
     if path.exists():
         try:
-            theirs = json.loads(path.read_text())["grid"]
-        except (OSError, ValueError, KeyError) as err:
+            previous = json.loads(path.read_text())
+            theirs = previous["grid"]
+            earlier = dict(previous.get("reused", {}))
+        except (OSError, ValueError, KeyError, TypeError) as err:
             raise HoilError(f"{path}: unreadable sweep record ({err})") from None
         changed = sorted(k for k in mine if theirs.get(k) != json.loads(json.dumps(mine[k])))
         if changed:
@@ -105,6 +123,7 @@ def _record(folder: Path, grid: SweepGrid, cells: list[Cell], backend: str) -> N
         "cells": [cell.name for cell in cells],
         "command": " ".join(sys.argv),
         "backend": backend,
+        "reused": {**earlier, **(reused or {})},
         "versions": versions(),
         "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
@@ -184,34 +203,43 @@ def run_sweep(
     cpus_per_task: int = 1,
     progress: bool = False,
     log: Callable[[str], None] | None = None,
+    reuse: list[Path] | None = None,
 ) -> SweepOutcome:
     """Run (or continue) the sweep of ``grid`` in ``folder``; see the module docstring.
 
     Cells that fail are reported in the outcome (their traceback in the cell's
-    ``error.txt``) while the other cells go on.
+    ``error.txt``) while the other cells go on. ``reuse``: sweep folders whose finished
+    cells of the same config are copied instead of trained.
     """
     from hoil.experiments.sweeps.backends import run_local, run_ray
+    from hoil.experiments.sweeps.reuse import check_done_cell, check_sources, reuse_cells
 
     def say(message: str) -> None:
         (log or (lambda m: print(m, file=sys.stderr, flush=True)))(message)
 
     folder = Path(folder)
     cells = grid.cells()
+    sources = check_sources(reuse or [])
     with SweepLock(folder):
         _record(folder, grid, cells, backend)
         outcome = SweepOutcome(total=len(cells))
+        outcome.reused = reuse_cells(cells, folder, sources, say)
+        if outcome.reused:
+            _record(folder, grid, cells, backend, outcome.reused)
         tasks = []
         for cell in cells:
             state = cell_state(folder / cell.name)
             if state == "done":
+                check_done_cell(cell, folder / cell.name)
                 outcome.skipped.append(cell.name)
                 continue
             if state == "started":
                 outcome.resumed.append(cell.name)
             tasks.append((cell.name, cell.config.to_dict(), str(folder / cell.name)))
         say(
-            f"{folder}: {len(cells)} cells: {len(outcome.skipped)} done (skipped), "
-            f"{len(outcome.resumed)} to resume, {len(tasks) - len(outcome.resumed)} new"
+            f"{folder}: {len(cells)} cells: {len(outcome.skipped)} done (skipped"
+            + (f"; {len(outcome.reused)} reused now" if outcome.reused else "")
+            + f"), {len(outcome.resumed)} to resume, {len(tasks) - len(outcome.resumed)} new"
         )
         if not tasks:
             return outcome
