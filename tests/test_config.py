@@ -80,6 +80,11 @@ def test_a_run_config_takes_any_setting_by_its_key():
         (["eval_max_steps=5"], "unknown option 'eval_max_steps'"),
         (["budget_ratio=1e309"], "budget_ratio: expected a number"),
         (["ppo.n_envs=0"], "n_envs must be a positive integer"),
+        (["ppo.observation_scale=-1"], "observation_scale must be a number > 0 or none"),
+        (
+            ["ppo.observation_scale=0.5", "ppo.normalize_observations=false"],
+            "it needs ppo.normalize_observations = true",
+        ),
         (["method_options.update_every=0"], "update_every"),
         (["ppo=3"], "is a group of options"),
         (["seed.x=1"], "takes a value, not sub-options"),
@@ -126,6 +131,9 @@ def test_the_paper_protocol_sets_the_papers_experts_pi1_and_reward() -> None:
     from hoil.experiments.sweeps.presets import preset_grid
 
     assert protocol_settings("default", "iwre") == {}
+    ram = {"observation_scale": 1 / 255}  # every method's learner on Atari RAM
+    assert protocol_settings("default", "gail", "Qbert") == {"ppo": ram}
+    assert protocol_settings("paper", "ppo-l", "Kangaroo")["ppo"] == ram
     paper = protocol_settings("paper", "iwre")
     assert paper == {"data": {"expert": "paper", "pi1": "paper-pi1"},
                      "method_options": {"reward": {"form": "paper"}}}  # fmt: skip

@@ -62,6 +62,29 @@ def test_hook_keys_name_the_observations_the_actions_were_taken_on() -> None:
         np.testing.assert_array_equal(learner_obs[:, 1] - 1000, expert_views[:, 1])
 
 
+def test_a_fixed_observation_scale_normalises_for_policy_and_methods_and_stays_fixed() -> None:
+    """``ppo.observation_scale`` (Atari RAM: 1/255): what the hook, the policy and the
+    context's normaliser see is the raw view times the scale, before and after
+    training, pi_1's data do not seed it, and it pickles (checkpoints) still fixed."""
+    import pickle
+
+    demos, evolving = _counter_data()
+    method = Recorder()
+    ppo = PPOConfig(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, observation_scale=1e-3)
+    model, context = build_learner(
+        counter_split(), method, demos, evolving, Budget(float("inf")), ppo, 0
+    )
+    model.learn(64)
+    for learner_obs, expert_views in method.seen:  # learner view = expert view + 1000
+        np.testing.assert_allclose(learner_obs, (expert_views + 1000) * 1e-3, rtol=1e-6)
+    raw = np.array([[1003.0, 3005.0]])
+    np.testing.assert_allclose(context.normalize_learner_obs(raw), raw * 1e-3)
+    np.testing.assert_allclose(context.unnormalize_learner_obs(raw * 1e-3), raw)
+    stats = pickle.loads(pickle.dumps(model.get_env().obs_rms))
+    stats.update(np.full((5, 2), 7.0))
+    np.testing.assert_array_equal(stats.mean, [0.0, 0.0])
+
+
 def test_hook_sees_actions_clipped_as_the_env_received_them() -> None:
     """PPO stores its unclipped Gaussian samples; the demonstrations hold clipped
     actions, so the discriminators must see clipped ones too (else the range alone

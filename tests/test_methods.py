@@ -8,6 +8,7 @@ import pytest
 
 from hoil.algorithms.registry import METHODS
 from hoil.experiments.run import Run
+from hoil.experiments.run.protocols import protocol_settings
 from hoil.testing import random_zoo_policy, tiny_run_config
 
 W = {"weighting": {"pretrain_steps": 20, "image_pretrain_steps": 5}}
@@ -60,6 +61,9 @@ def test_method_runs_within_budget(
     )  # fmt: skip
     if env.startswith("Qbert"):  # short episodes: 2 x 200 steps of data (evaluation: 300)
         monkeypatch.setattr("hoil.data.datasets.ATARI_MAX_EPISODE_STEPS", 200)
+        # as a user's run is set up on Atari: RAM scaled by 1/255 (the kind's settings)
+        config = config.overridden(protocol_settings("default", method, env), "protocol")
+        assert config.ppo.observation_scale == 1 / 255
     rows = Run(config, tmp_path / "run", log=lambda _: None).train()
     last = rows[-1]
     assert last["oracle/queries_used"] <= last["oracle/queries_allowed"]

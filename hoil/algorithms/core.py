@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3 import PPO
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 from torch import nn
 
 from hoil.algorithms.rollout import HiddenRewardVecEnv, RelabelingRolloutBuffer, RolloutBatch
@@ -60,12 +61,40 @@ class PPOConfig:
     before the method's setup, so that a warm start clones pi_1 under the statistics
     the policy then acts with (``False``: mean 0, variance 1 until the first steps).
     Methods with the true reward (PPO-L) never see pi_1's data and start from 0/1."""
+    observation_scale: float | None = None
+    """Normalise O_L by this fixed factor instead of running statistics (Atari RAM:
+    1/255, the zoo's RAM recipe too). On RAM, statistics from pi_1's data give a
+    byte that pi_1 rarely changes a variance near 0, so any other policy's value
+    there lands at the +-10 clip: 85% of the Qbert expert's samples have such a byte
+    under pi_1's statistics, and a discriminator separates on it. ``None``: running
+    statistics (``normalizer_from_pi1`` then seeds them)."""
 
     def ppo_kwargs(self) -> dict[str, Any]:
         kwargs = asdict(self)
-        for key in ("n_envs", "net_arch", "normalize_observations", "normalizer_from_pi1"):
+        for key in ("n_envs", "net_arch", "normalize_observations", "normalizer_from_pi1",
+                    "observation_scale"):  # fmt: skip
             kwargs.pop(key)
         return kwargs
+
+
+class FixedObservationScale(RunningMeanStd):
+    """VecNormalize's observation statistics frozen at mean 0 and variance
+    ``scale**-2 - epsilon``, so that its ``normalize_obs`` is ``obs * scale`` (clipped
+    at +-10) and ``unnormalize_obs`` the inverse, for the policy and every
+    discriminator alike; the running updates of training are ignored. It pickles
+    with the normaliser (checkpoints, ``vecnormalize.pkl``) and stays fixed there."""
+
+    def __init__(self, shape: tuple[int, ...], scale: float, epsilon: float) -> None:
+        super().__init__(shape=shape)
+        self.scale = scale
+        self.mean = np.zeros(shape, np.float64)
+        self.var = np.full(shape, scale**-2 - epsilon, np.float64)
+
+    def update(self, arr: np.ndarray) -> None:
+        del arr
+
+    def update_from_moments(self, *args: Any) -> None:
+        del args
 
 
 @dataclass
@@ -197,6 +226,9 @@ def build_learner(
         venv = VecNormalize(two_view, norm_obs=norm_obs, norm_reward=True, gamma=ppo.gamma)
     else:
         venv = VecNormalize(hidden, norm_obs=norm_obs, norm_reward=False, gamma=ppo.gamma)
+    if norm_obs and ppo.observation_scale is not None:
+        shape = venv.observation_space.shape
+        venv.obs_rms = FixedObservationScale(shape, ppo.observation_scale, venv.epsilon)
     generator = torch.Generator().manual_seed(seed)
     context = LearnerContext(
         split=split,
@@ -230,7 +262,8 @@ def build_learner(
     # configure its default, an empty folder in the temp dir (hundreds, over the tests)
     model.set_logger(Logger(folder=None, output_formats=[]))
     context.policy = model.policy
-    if norm_obs and ppo.normalizer_from_pi1 and not method.uses_true_reward:
+    seed_from_pi1 = ppo.normalizer_from_pi1 and ppo.observation_scale is None
+    if norm_obs and seed_from_pi1 and not method.uses_true_reward:
         data = evolving.learner_observations.reshape(len(evolving), -1).astype(np.float64)
         venv.obs_rms.mean, venv.obs_rms.var = data.mean(0), data.var(0)
         venv.obs_rms.count = float(len(data))

@@ -221,6 +221,16 @@ def check_ppo_config(ppo: PPOConfig) -> None:
     for name in ("normalize_observations", "normalizer_from_pi1"):
         if not isinstance(getattr(ppo, name), bool):
             refuse(name, "true or false")
+    scale = ppo.observation_scale
+    if scale is not None:
+        number = isinstance(scale, int | float) and not isinstance(scale, bool)
+        if not number or not math.isfinite(scale) or scale <= 0:
+            refuse("observation_scale", "a number > 0 or none")
+        if not ppo.normalize_observations:
+            raise HoilError(
+                "ppo.observation_scale is how observations are normalised: it needs "
+                "ppo.normalize_observations = true"
+            )
 
 
 def flat_config(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -7,12 +7,18 @@
   ``hoil zoo export-paper-pi1``), scores normalised by the paper-strength expert,
   and the paper's reward ``-log(1 - D)`` in [0, 1] for every method that learns one
   (on Atari, the zoo's experts and pi_1: the paper's DQN experts are not shipped).
+
+Every protocol starts from the settings of the env's kind (:data:`KIND_SETTINGS`):
+on Atari the learner's RAM is scaled by 1/255 instead of normalised by running
+statistics (see ``PPOConfig.observation_scale``), as the zoo's RAM experts are.
 """
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
+from hoil.config import merged
 from hoil.errors import HoilError
 
 PROTOCOLS: dict[str, dict[str, Any]] = {
@@ -24,6 +30,12 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
 }
 
 
+KIND_SETTINGS: dict[str, dict[str, Any]] = {
+    "atari": {"ppo": {"observation_scale": 1 / 255}},
+}
+"""Run settings by split kind, beneath every protocol's (for every method alike)."""
+
+
 def protocol_settings(protocol: str, method: str, env: str = "Hopper") -> dict[str, Any]:
     """The run settings of ``protocol`` for ``method`` on ``env`` (nested, as ``--set``
     takes them); method options only where the method has them (BC and PPO-L learn no
@@ -33,8 +45,9 @@ def protocol_settings(protocol: str, method: str, env: str = "Hopper") -> dict[s
 
     if protocol not in PROTOCOLS:
         raise HoilError(f"unknown protocol {protocol!r}; known: {', '.join(PROTOCOLS)}")
-    settings = {key: dict(value) for key, value in PROTOCOLS[protocol].items()}
-    if isinstance(load_split(env), AtariSplit):
+    split = load_split(env)
+    settings = copy.deepcopy(merged(KIND_SETTINGS.get(split.kind, {}), PROTOCOLS[protocol]))
+    if isinstance(split, AtariSplit):
         settings.pop("data", None)
     options = settings.pop("method_options", {})
     known = method_option_names(method)
