@@ -26,7 +26,9 @@ import sys
 import time
 from pathlib import Path
 
+from hoil.experiments.fidelity import stands_still
 from hoil.experiments.results.collect import RunResult, collect_runs
+from hoil.experiments.results.tables import standing_count
 from hoil.io import atomic_write_text
 from hoil.versions import runtime
 
@@ -57,6 +59,13 @@ def _cell(row: dict[str, float] | None, key: str, spec: str) -> str:
     return format(row[key], spec)
 
 
+def _standing(env: str, rows: list[dict[str, float]]) -> str:
+    """How many of ``rows`` stand still (:func:`stands_still`: long, and nowhere)."""
+    return standing_count(
+        [stands_still(env, r.get("eval/length_mean"), r.get("eval/forward_distance")) for r in rows]
+    )
+
+
 def _means(rows: list[dict[str, float]]) -> str:
     cells = []
     for key, _, spec in COLUMNS:
@@ -75,9 +84,12 @@ def table(
     lines = [header, "|" + " --- |" * (len(COLUMNS) + 4)]
     revisions: set[str] = set()
     pooled: dict[tuple[str, str], list[dict[str, float]]] = {}
+    envs: dict[str, str] = {}
+    changes: dict[tuple[str, str], list[float]] = {}
     methods = sorted({key for _, runs in offs for key in runs} & set(base))
     for key in methods:
         method, seed = key[1], key[4]
+        envs[method] = key[0]
         reference = _row(base[key], step)
         if reference is None:
             continue
@@ -93,12 +105,19 @@ def table(
             pooled.setdefault((method, name), []).append(row)
             values = " | ".join(_cell(row, k, spec) for k, _, spec in COLUMNS)
             change = row["eval/normalised"] - reference["eval/normalised"]
+            changes.setdefault((method, name), []).append(change)
             lines.append(f"| {method} | {seed} | {name} | {values} | {change:+.3f} |")
-    lines += ["", "Means over seeds:", "",
-              "| method | setting | seeds | " + " | ".join(c for _, c, _ in COLUMNS) + " |",
-              "|" + " --- |" * (len(COLUMNS) + 3)]  # fmt: skip
+    lines += ["", "Means over seeds (the change: in normalised return against the defaults' "
+              "run of the same seed, its mean, and the seeds it raised):", "",
+              "| method | setting | seeds | " + " | ".join(c for _, c, _ in COLUMNS)
+              + " | stand still | change (mean) | seeds up |",
+              "|" + " --- |" * (len(COLUMNS) + 6)]  # fmt: skip
     for (method, name), rows in sorted(pooled.items()):
-        lines.append(f"| {method} | {name} | {len(rows)} | {_means(rows)} |")
+        moved = changes.get((method, name))
+        change = (f"{sum(moved) / len(moved):+.3f} | {sum(c > 0 for c in moved)} of {len(moved)}"
+                  if moved else " | ")  # fmt: skip
+        still = _standing(envs[method], rows)
+        lines.append(f"| {method} | {name} | {len(rows)} | {_means(rows)} | {still} | {change} |")
     return "\n".join(lines) + "\n", revisions
 
 
