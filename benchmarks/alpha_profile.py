@@ -88,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         for seed in args.seeds:
             demos = load_demonstrations(split, 20, seed, expert)
             evolving = load_evolving(split, 20, seed, pi1)
+            torch.manual_seed(seed)  # D_w1's initial weights, as a run seeds them
             d1, stats = pretrained_d1(demos, evolving, action_space, config,
                                       torch.Generator().manual_seed(seed))  # fmt: skip
             logits = d1.logits(d1.pi1.obs, d1.pi1.actions)
