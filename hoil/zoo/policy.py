@@ -10,8 +10,9 @@ read from SB3:
 - SAC's ``Actor`` (header ``squash``): ``latent_pi`` then ``mu`` and a state-dependent
   ``log_std`` head; actions are ``tanh`` of the mean (or of a sample), rescaled from
   [-1, 1] to the action box, as SAC trains them.
- The critic and the optimiser state are left out:
-acting needs neither, and the file is a few hundred kB instead of megabytes.
+
+The critic and the optimiser state are left out: acting needs neither, and the
+file is a few hundred kB instead of megabytes.
 
 Example::
 

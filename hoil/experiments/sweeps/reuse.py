@@ -114,12 +114,12 @@ def reuse_cells(
 
 
 def _revision(run_dir: Path) -> str:
+    """``hoil abc1234``: the revision that trained the run, as its config.json records it."""
     try:
-        record = json.loads((run_dir / "config.json").read_text())
-        revision = record["versions"].get("hoil_revision") or "revision not recorded"
-    except (OSError, ValueError, KeyError, AttributeError):
-        return "revision not recorded"
-    return f"hoil {revision[:7]}" if revision != "revision not recorded" else revision
+        revision = json.loads((run_dir / "config.json").read_text())["versions"]["hoil_revision"]
+    except (OSError, ValueError, KeyError, TypeError):
+        revision = None
+    return f"hoil {revision[:7]}" if isinstance(revision, str) else "revision not recorded"
 
 
 def _plain(tree: dict[str, Any]) -> dict[str, Any]:
