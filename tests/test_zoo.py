@@ -112,6 +112,10 @@ def test_sac_recipe_trains_resumes_with_its_replay_buffer_and_ships_a_squashed_a
     sampled = actor.act(obs, np.random.default_rng(1), deterministic=False)
     assert np.all(sampled >= low) and np.all(sampled <= high)
     assert not np.allclose(sampled, expected)
+    card = export("Humanoid", [tmp_path], into=tmp_path / "zoo", episodes=2, log=lambda _: None)
+    assert card["algorithm"] == card["recipe"]["algorithm"] == "SAC"
+    again = remeasure("Humanoid", "expert", 2, zoo=tmp_path / "zoo")  # the squashed actor
+    np.testing.assert_allclose(again, card["policies"]["expert"]["returns"], rtol=1e-6)
     (ckpt / "replay_buffer.pkl").unlink()
     with pytest.raises(HoilError, match=r"lacks replay_buffer\.pkl; cannot resume"):
         train(TrainRun("Humanoid", 0, tmp_path, total_steps=900, checkpoint_every=300), print)

@@ -230,7 +230,7 @@ def export(
         "env_id": split.env_id,
         "split": split.name,
         "family": family,
-        "algorithm": "PPO",
+        "algorithm": config["recipe"].get("algorithm", "PPO"),  # runs before SAC: PPO
         "acts_on": acts_on,
         "deterministic": expert_policy.header.deterministic,
         "recipe": config["recipe"],
