@@ -17,6 +17,7 @@ import pytest
 
 from hoil.algorithms.registry import METHODS
 from hoil.cli import main
+from hoil.experiments.sweeps.grid import SweepGrid
 from hoil.experiments.sweeps.presets import PRESETS, SCALES, build_grid, preset_grid
 from hoil.experiments.sweeps.reuse import reuse_cells
 from hoil.experiments.sweeps.sweep import SweepLock, run_sweep
@@ -30,6 +31,17 @@ def _tiny(policy: str) -> list[str]:
             "--seeds", "0", "1", "--steps", "2048", "--segment-steps", "512",
             "--eval-episodes", "1", "--demos", "2", "--evolving", "2", "--n-envs", "2",
             "--expert", policy, "--pi1", policy]  # fmt: skip
+
+
+def _tiny_grid(policy: str, eval_episodes: int = 1) -> SweepGrid:
+    """The grid of :func:`_tiny`'s flags (``eval_episodes`` apart), built in Python."""
+    grid, _ = build_grid(None, None, None, {
+        "envs": ["Hopper"], "methods": ["gail"], "budget_ratios": [0.25], "seeds": [0, 1],
+        "steps": 2048, "demos": [2], "settings": {
+            "schedule": {"segment_steps": 512}, "evaluation": {"episodes": eval_episodes},
+            "data": {"evolving": 2, "expert": policy, "pi1": policy},
+            "ppo": {"n_envs": 2}}})  # fmt: skip
+    return grid
 
 
 @pytest.fixture(scope="module")
@@ -232,13 +244,7 @@ def test_reuse_copies_the_finished_cells_of_the_same_config_only(
         ).read_bytes()
     assert json.loads((out / "sweep.json").read_text())["reused"] == {n: str(whole) for n in CELLS}
     # Another config (two evaluation episodes, not one) takes nothing from it.
-    policy = flags[flags.index("--expert") + 1]
-    other, _ = build_grid(None, None, None, {
-        "envs": ["Hopper"], "methods": ["gail"], "budget_ratios": [0.25], "seeds": [0, 1],
-        "steps": 2048, "demos": [2], "settings": {
-            "schedule": {"segment_steps": 512}, "evaluation": {"episodes": 2},
-            "data": {"evolving": 2, "expert": policy, "pi1": policy},
-            "ppo": {"n_envs": 2}}})  # fmt: skip
+    other = _tiny_grid(flags[flags.index("--expert") + 1], eval_episodes=2)
     assert [c.name for c in other.cells()] == list(CELLS)
     assert reuse_cells(other.cells(), tmp_path / "other", [whole]) == {}
     assert not (tmp_path / "other").exists()
@@ -258,13 +264,7 @@ def test_reuse_copies_the_finished_cells_of_the_same_config_only(
 def test_ray_backend_gives_the_local_numbers(tiny, tmp_path: Path) -> None:
     ray = pytest.importorskip("ray")
     flags, whole = tiny
-    policy = flags[flags.index("--expert") + 1]
-    grid, _ = build_grid(None, None, None, {
-        "envs": ["Hopper"], "methods": ["gail"], "budget_ratios": [0.25], "seeds": [0, 1],
-        "steps": 2048, "demos": [2], "settings": {
-            "schedule": {"segment_steps": 512}, "evaluation": {"episodes": 1},
-            "data": {"evolving": 2, "expert": policy, "pi1": policy},
-            "ppo": {"n_envs": 2}}})  # fmt: skip
+    grid = _tiny_grid(flags[flags.index("--expert") + 1])
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         outcome = run_sweep(grid, tmp_path / "ray", backend="ray", log=lambda m: None)
