@@ -129,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="the sweep folder of a change turned off (repeatable)")  # fmt: skip
     parser.add_argument("--on", action="append", default=[], metavar="NAME=FOLDER",
                         help="the sweep folder of a change turned on (repeatable)")  # fmt: skip
+    parser.add_argument("--preface", type=Path, default=None,
+                        help="a markdown file read into the README after its title "
+                        "(what each setting is, what the table says)")  # fmt: skip
     parser.add_argument("--step", type=int, default=None,
                         help="compare the rows at this env step (default: final rows)")  # fmt: skip
     args = parser.parse_args(argv)
@@ -150,8 +153,10 @@ def main(argv: list[str] | None = None) -> int:
     command = "python benchmarks/ablation.py " + re.sub(
         r"(/[^\s=/]+)+/([^\s=/]+/[^\s=/]+)", r"\2", " ".join(words)
     )
+    preface = args.preface.read_text().strip() + "\n\n" if args.preface else ""
     report = (
         f"# {args.name}\n\n"
+        + preface
         + (f"Rows at env step {args.step:,}.\n\n" if args.step is not None else "")
         + f"{text}\n"
         f"- Command: `{command}`\n"
