@@ -78,6 +78,10 @@ def test_training_checkpoints_resume_and_extract_the_sb3_actor(tmp_path: Path) -
         train(other, log=lambda _: None)
 
 
+def _quiet(_: str) -> None:
+    pass
+
+
 def test_sac_recipe_trains_resumes_with_its_replay_buffer_and_ships_a_squashed_actor(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -95,8 +99,8 @@ def test_sac_recipe_trains_resumes_with_its_replay_buffer_and_ships_a_squashed_a
         recipe, sac={**recipe.sac, "learning_starts": 200, "buffer_size": 2_000},
         eval_episodes=1, dense_until=0)  # fmt: skip
     monkeypatch.setitem(recipes.RECIPES, "Humanoid", short)
-    train(TrainRun("Humanoid", 0, tmp_path, total_steps=300, checkpoint_every=300), print)
-    state = train(TrainRun("Humanoid", 0, tmp_path, total_steps=600, checkpoint_every=300), print)
+    train(TrainRun("Humanoid", 0, tmp_path, total_steps=300, checkpoint_every=300), _quiet)
+    state = train(TrainRun("Humanoid", 0, tmp_path, total_steps=600, checkpoint_every=300), _quiet)
     assert state["step"] == 600
     ckpt = tmp_path / state["checkpoint"]
     model = SAC.load(ckpt / "model.zip", device="cpu")
@@ -118,7 +122,7 @@ def test_sac_recipe_trains_resumes_with_its_replay_buffer_and_ships_a_squashed_a
     np.testing.assert_allclose(again, card["policies"]["expert"]["returns"], rtol=1e-6)
     (ckpt / "replay_buffer.pkl").unlink()
     with pytest.raises(HoilError, match=r"lacks replay_buffer\.pkl; cannot resume"):
-        train(TrainRun("Humanoid", 0, tmp_path, total_steps=900, checkpoint_every=300), print)
+        train(TrainRun("Humanoid", 0, tmp_path, total_steps=900, checkpoint_every=300), _quiet)
 
 
 def _hopper() -> Any:
