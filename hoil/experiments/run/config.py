@@ -242,3 +242,10 @@ def flat_config(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
         else:
             out[f"{prefix}{key}"] = value
     return out
+
+
+def changed_fields(mine: dict[str, Any], theirs: dict[str, Any]) -> list[str]:
+    """The dotted names of the fields in which two config trees (as JSON holds them)
+    differ, sorted; a field only one of them has counts as changed."""
+    mine, theirs = flat_config(mine), flat_config(theirs)
+    return sorted(k for k in mine.keys() | theirs.keys() if mine.get(k) != theirs.get(k))

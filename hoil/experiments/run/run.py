@@ -36,7 +36,7 @@ from hoil.experiments.run.checkpoint import (
     save_checkpoint,
     write_offline_state,
 )
-from hoil.experiments.run.config import EVAL_SEED, RunConfig, flat_config
+from hoil.experiments.run.config import EVAL_SEED, RunConfig, changed_fields
 from hoil.experiments.run.logs import (
     configure_logger,
     log_evaluation,
@@ -105,13 +105,9 @@ class Run:
             if has_checkpoint:
                 raise HoilError(f"{path}: unreadable run config ({one_line(err)})") from None
             return None
-        mine = flat_config(json.loads(json.dumps(self.config.to_dict())))
-        theirs = flat_config(theirs)
-        changed = sorted(
-            k
-            for k in mine.keys() | theirs.keys()
-            if k != "schedule.steps" and theirs.get(k) != mine.get(k)
-        )  # a run may be extended to more steps, nothing else may change
+        mine = json.loads(json.dumps(self.config.to_dict()))
+        # a run may be extended to more steps, nothing else may change
+        changed = [k for k in changed_fields(mine, theirs) if k != "schedule.steps"]
         if changed and has_checkpoint:
             raise HoilError(
                 f"{self.out}: holds a run with another config ({', '.join(changed)}); "

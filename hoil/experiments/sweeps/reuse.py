@@ -47,13 +47,12 @@ def recorded_config(run_dir: Path) -> dict[str, Any] | None:
 def config_differences(cell: Cell, run_dir: Path) -> list[str] | None:
     """The config fields in which the run of ``run_dir`` differs from ``cell``'s (dotted
     names; empty when they agree); ``None`` when the folder has no readable config."""
-    from hoil.experiments.run.config import flat_config
+    from hoil.experiments.run.config import changed_fields
 
     theirs = recorded_config(run_dir)
     if theirs is None:
         return None
-    mine, theirs = flat_config(_plain(cell.config.to_dict())), flat_config(theirs)
-    return sorted(k for k in mine.keys() | theirs.keys() if mine.get(k) != theirs.get(k))
+    return changed_fields(_plain(cell.config.to_dict()), theirs)
 
 
 def check_done_cell(cell: Cell, run_dir: Path) -> None:
