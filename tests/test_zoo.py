@@ -8,16 +8,19 @@ from typing import Any
 
 import numpy as np
 import pytest
+import torch
 
 from hoil.cli import main
 from hoil.errors import HoilError
 from hoil.splits import list_splits
 from hoil.testing import random_zoo_policy
-from hoil.zoo.export import choose_roles, export, export_paper_pi1, remeasure
+from hoil.zoo.export import _reproduce, choose_roles, export, export_paper_pi1, remeasure
 from hoil.zoo.policy import ZooPolicy
 from hoil.zoo.recipes import RECIPES, recipe_for
 from hoil.zoo.shipped import ROLES, read_card, shipped_splits, zoo_dir
-from hoil.zoo.train import TrainRun, train
+from hoil.zoo.train import TrainRun, train, use_precision
+
+BF16 = torch.ops.mkldnn._is_mkldnn_bf16_supported()
 
 FAMILIES = {"Hopper", "Swimmer", "Reacher", "Walker2d", "Humanoid", "Qbert", "ChopperCommand",
             "Kangaroo"}  # fmt: skip
@@ -235,7 +238,7 @@ def test_export_ships_files_whose_returns_re_measure(tmp_path: Path) -> None:
             assert (tmp_path / "zoo" / "Swimmer-v5" / f"{role}.npz").is_file()
         again = remeasure("Swimmer", role, 2, zoo=tmp_path / "zoo")
         np.testing.assert_allclose(again, card["policies"][role]["returns"], rtol=1e-6)
-    assert card["reproduce"].startswith("hoil zoo train Swimmer --seed 0")
+    assert card["reproduce"].startswith("hoil zoo train Swimmer --steps 4096 --seed 0 && ")
     assert json.loads((tmp_path / "zoo" / "Swimmer-v5" / "card.json").read_text()) == card
     assert card["references"]["stand_still"]["episodes"] == 2
     # the paper protocol's pi_1, measured against the card's paper-strength expert
@@ -249,6 +252,65 @@ def test_export_ships_files_whose_returns_re_measure(tmp_path: Path) -> None:
     policies = card["policies"]
     low, paper = policies["random"]["return_mean"], policies["paper"]["return_mean"]
     assert entry["normalised_to_paper"] == round((entry["return_mean"] - low) / (paper - low), 4)
+
+
+@pytest.mark.skipif(not BF16, reason="this CPU has no bfloat16 units")
+def test_bfloat16_runs_the_cnn_under_autocast_and_float32_elsewhere() -> None:
+    """The NatureCNN's features come back as float32, rounded as bfloat16 arithmetic
+    rounds (not equal to float32's, within 5%), and nothing else changes."""
+    from gymnasium import spaces
+    from stable_baselines3.common.torch_layers import NatureCNN
+
+    torch.manual_seed(0)
+    space = spaces.Box(0, 1, (4, 84, 84), np.float32)
+    net = torch.nn.Sequential(NatureCNN(space, 512, normalized_image=True),
+                              torch.nn.Linear(512, 6))  # fmt: skip
+    x = torch.rand(8, 4, 84, 84)
+    plain_features, plain = net[0](x), net(x)
+    use_precision(net, "float32")
+    assert torch.equal(net(x), plain)
+    use_precision(net, "bfloat16")
+    features = net[0](x)
+    assert features.dtype == torch.float32 and net(x).dtype == torch.float32
+    assert not torch.equal(features, plain_features)
+    scale = plain_features.abs().max()
+    assert float((features - plain_features).abs().max() / scale) < 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not BF16, reason="this CPU has no bfloat16 units")
+def test_a_pixel_run_trains_in_bfloat16_and_resumes_in_float32(tmp_path: Path) -> None:
+    """Each invocation records its precision; a run may change it on resume, and the
+    card's reproduce command then names bfloat16 and the run's own length."""
+    run = TrainRun("Qbert", seed=0, out_dir=tmp_path, total_steps=1024, checkpoint_every=1024,
+                   variant="pixels", precision="bfloat16")  # fmt: skip
+    assert train(run, log=_quiet)["step"] == 1024
+    longer = TrainRun("Qbert", seed=0, out_dir=tmp_path, total_steps=2048,
+                      checkpoint_every=1024, variant="pixels")  # fmt: skip
+    assert train(longer, log=_quiet)["step"] == 2048
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert [s["precision"] for s in config["segments"]] == ["bfloat16", "float32"]
+    assert _reproduce("Qbert", "Qbert-v5", config).startswith(
+        "hoil zoo train Qbert --recipe pixels --steps 2048 --precision bfloat16 --seed 0 && "
+    )
+
+
+def test_bfloat16_is_refused_where_it_cannot_help(
+    capsys: pytest.CaptureFixture, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An MLP recipe, or a CPU without bfloat16 units: one line, nothing written."""
+    out = tmp_path / "run"
+    assert main(["zoo", "train", "Hopper", "--precision", "bfloat16", "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "speeds up the CNN recipes only" in err and "\n" not in err
+    monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: False)
+    args = ["zoo", "train", "Qbert", "--recipe", "pixels", "--precision", "bfloat16"]
+    assert main([*args, "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "needs a CPU with bfloat16 units" in err and "\n" not in err
+    assert not out.exists()
+    with pytest.raises(HoilError, match="precision must be one of float32, bfloat16"):
+        TrainRun("Qbert", 0, out, precision="float16")
 
 
 def test_cli_zoo_errors_are_one_line(capsys: pytest.CaptureFixture, tmp_path: Path) -> None:

@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 from hoil.cli.parsing import _OneLineParser, _positive_int, _seed, _threads, add_cache_flag
+from hoil.zoo.recipes import PRECISIONS
 
 PACKAGE = "package"
 """``--into package``: write into the installed package's zoo (what hoil ships)."""
@@ -38,6 +39,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     zoo_train.add_argument("--recipe", default="default",
                            help="which of the family's recipes: default, or pixels (Atari: a "
                            "CNN on the pixel view)")  # fmt: skip
+    zoo_train.add_argument("--precision", choices=PRECISIONS, default="float32",
+                           help="the CNN's arithmetic: bfloat16 autocast trains the pixel "
+                           "recipes 2-3x faster on a CPU with bfloat16 units")  # fmt: skip
     add_cache_flag(zoo_train)
     zoo_train.set_defaults(func=_cmd_zoo_train)
     zoo_export = zoo_commands.add_parser(
@@ -84,7 +88,8 @@ def _cmd_zoo_train(args: argparse.Namespace) -> None:
         split.name, args.seed, args.recipe
     )
     run = TrainRun(split=split.name, seed=args.seed, out_dir=out, total_steps=args.steps,
-                   threads=args.threads, variant=args.recipe)  # fmt: skip
+                   threads=args.threads, variant=args.recipe,
+                   precision=args.precision)  # fmt: skip
     state = train(run)
     print(f"{out}: trained to {state['step']} steps; next: hoil zoo export {args.env} --run {out}")
 

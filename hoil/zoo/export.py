@@ -346,13 +346,20 @@ def export_paper_pi1(
 
 
 def _reproduce(family: str, split_name: str, config: dict[str, Any]) -> str:
-    """The card's command that trains and exports its policies again."""
+    """The card's command that trains and exports its policies again: the run's recipe,
+    its length where it is not the recipe's, and bfloat16 where a segment trained so."""
+    from hoil.zoo.recipes import recipe_for
     from hoil.zoo.train import run_folder_name
 
     variant = config["recipe"].get("variant", "default")
-    recipe = "" if variant == "default" else f" --recipe {variant}"
+    flags = "" if variant == "default" else f" --recipe {variant}"
+    total = config.get("total_steps")
+    if isinstance(total, int) and total != recipe_for(family, variant).total_steps:
+        flags += f" --steps {total}"
+    if any(s.get("precision") == "bfloat16" for s in config.get("segments", [])):
+        flags += " --precision bfloat16"
     folder = run_folder_name(split_name, config["seed"], variant)
     return (
-        f"hoil zoo train {family}{recipe} --seed {config['seed']} && "
+        f"hoil zoo train {family}{flags} --seed {config['seed']} && "
         f"hoil zoo export {family} --run <cache>/zoo/runs/{folder}"
     )

@@ -30,6 +30,8 @@ from typing import Any, Literal
 from hoil.errors import HoilError
 
 ActsOn = Literal["state", "learner", "expert"]
+PRECISIONS = ("float32", "bfloat16")
+"""The arithmetic of a CNN recipe's training (``hoil zoo train --precision``)."""
 Algorithm = Literal["PPO", "SAC"]
 
 

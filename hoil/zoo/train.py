@@ -39,7 +39,7 @@ from hoil.splits import AtariSplit, load_split
 from hoil.versions import versions
 from hoil.zoo.acting import evaluate, make_acting_env
 from hoil.zoo.policy import PolicyHeader, ZooPolicy
-from hoil.zoo.recipes import Recipe, recipe_for
+from hoil.zoo.recipes import PRECISIONS, Recipe, recipe_for
 
 EVAL_SEED = 1_000_000
 """Evaluation episodes start from seeds EVAL_SEED + i: disjoint from training's."""
@@ -71,12 +71,56 @@ class TrainRun:
     """torch threads; 1 lets two runs share two cores without contention."""
     variant: str = "default"
     """Which of the family's recipes (:data:`hoil.zoo.recipes.VARIANTS`)."""
+    precision: str = "float32"
+    """The CNN's arithmetic: ``float32``, or ``bfloat16`` (autocast of the NatureCNN's
+    layers, weights and heads in float32) on a CPU with bfloat16 units, where a PPO
+    update of the pixel recipes takes 2.4-2.8 times less time. A setting of the
+    machine, not of the recipe: each invocation records its own, so a run may
+    change it on resume (see :func:`use_precision`)."""
+
+    def __post_init__(self) -> None:
+        if self.precision not in PRECISIONS:
+            raise HoilError(
+                f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}"
+            )
 
     def recipe(self) -> Recipe:
         return recipe_for(load_split(self.split).family, self.variant)
 
 
 REPLAY_BUFFER = "replay_buffer.pkl"
+
+
+def check_precision(recipe: Recipe, precision: str) -> None:
+    """One-line error unless ``precision`` can serve ``recipe``: bfloat16 only for a CNN
+    recipe (an MLP gains nothing) on a CPU with bfloat16 units (elsewhere autocast is
+    slower than float32)."""
+    if precision == "float32":
+        return
+    if recipe.policy != "cnn":
+        raise HoilError("precision bfloat16 speeds up the CNN recipes only (--recipe pixels)")
+    if not torch.ops.mkldnn._is_mkldnn_bf16_supported():
+        raise HoilError("precision bfloat16 needs a CPU with bfloat16 units; use float32")
+
+
+def use_precision(policy: Any, precision: str) -> None:
+    """Run ``policy``'s NatureCNN feature extractors under bfloat16 autocast when
+    ``precision`` is ``bfloat16``; their features come back as float32, so the heads,
+    the losses and the optimiser stay in float32 (checked by :func:`check_precision`)."""
+    if precision == "float32":
+        return
+    from stable_baselines3.common.torch_layers import NatureCNN
+
+    for extractor in {id(m): m for m in policy.modules() if isinstance(m, NatureCNN)}.values():
+        extractor.forward = _autocast(extractor.forward)
+
+
+def _autocast(forward: Any) -> Any:
+    def autocast_forward(observations: torch.Tensor) -> torch.Tensor:
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            return forward(observations).float()
+
+    return autocast_forward
 
 
 def run_folder_name(split_name: str, seed: int, variant: str = "default") -> str:
@@ -162,6 +206,7 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
 
     torch.set_num_threads(run.threads)
     recipe = run.recipe()
+    check_precision(recipe, run.precision)
     total = run.total_steps or recipe.total_steps
     every = run.checkpoint_every or recipe.checkpoint_every
     out = Path(run.out_dir)
@@ -179,6 +224,7 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
     segment = {
         "from_step": state["step"],
         "total_steps": total,
+        "precision": run.precision,
         "command": " ".join(sys.argv),
         "versions": versions(),
     }
@@ -214,6 +260,7 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
             venv, norm_obs=recipe.obs_scale is None, norm_reward=recipe.normalize_reward
         )
         model = _new_model(recipe, venv, run.seed)
+    use_precision(model.policy, run.precision)
     model.set_logger(configure(str(out / f"progress-{state['step']}"), ["csv"]))
     action_kind = "discrete" if hasattr(venv.action_space, "n") else "box"
     split = load_split(run.split)
