@@ -85,6 +85,19 @@ def test_a_fixed_observation_scale_normalises_for_policy_and_methods_and_stays_f
     np.testing.assert_array_equal(stats.mean, [0.0, 0.0])
 
 
+def test_the_learners_activation_is_the_configured_one() -> None:
+    """``ppo.activation``: ReLU (the zoo's Atari RAM recipe) or tanh in every hidden
+    layer of the actor and the critic, none of the other."""
+    demos, evolving = _counter_data()
+    for name, kind, other in (("tanh", torch.nn.Tanh, torch.nn.ReLU),
+                              ("relu", torch.nn.ReLU, torch.nn.Tanh)):  # fmt: skip
+        ppo = PPOConfig(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, activation=name)
+        model, _ = build_learner(counter_split(), Recorder(), demos, evolving, Budget(0), ppo, 0)
+        layers = list(model.policy.mlp_extractor.modules())
+        assert sum(isinstance(m, kind) for m in layers) == 4  # 2 hidden layers x (pi, vf)
+        assert not any(isinstance(m, other) for m in layers)
+
+
 def test_hook_sees_actions_clipped_as_the_env_received_them() -> None:
     """PPO stores its unclipped Gaussian samples; the demonstrations hold clipped
     actions, so the discriminators must see clipped ones too (else the range alone

@@ -327,6 +327,7 @@ def test_a_run_that_dies_before_its_first_checkpoint_starts_afresh_on_the_same_c
         {"gamma": 1.5},
         {"clip_range": 0.0},
         {"net_arch": (64, 0)},
+        {"activation": "gelu"},
     ],
 )
 def test_bad_ppo_settings_are_refused_before_anything_is_written(bad: dict) -> None:

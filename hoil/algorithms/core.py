@@ -36,6 +36,9 @@ from hoil.errors import HoilError
 from hoil.oracle import Budget, OracleAccess, QueryOracle
 from hoil.splits import Split, load_split
 
+ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
+"""The learner's hidden-layer activations, by ``PPOConfig.activation``."""
+
 
 @dataclass(frozen=True)
 class PPOConfig:
@@ -54,6 +57,9 @@ class PPOConfig:
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
     net_arch: tuple[int, ...] = (64, 64)
+    activation: str = "tanh"
+    """The hidden layers' activation: ``tanh`` (SB3's MuJoCo default) or ``relu``
+    (the zoo's Atari RAM recipe)."""
     normalize_observations: bool = True
     """VecNormalize's running mean/std on O_L, for the policy and the discriminators."""
     normalizer_from_pi1: bool = True
@@ -71,8 +77,8 @@ class PPOConfig:
 
     def ppo_kwargs(self) -> dict[str, Any]:
         kwargs = asdict(self)
-        for key in ("n_envs", "net_arch", "normalize_observations", "normalizer_from_pi1",
-                    "observation_scale"):  # fmt: skip
+        for key in ("n_envs", "net_arch", "activation", "normalize_observations",
+                    "normalizer_from_pi1", "observation_scale"):  # fmt: skip
             kwargs.pop(key)
         return kwargs
 
@@ -250,7 +256,7 @@ def build_learner(
         device=device,
         policy_kwargs={
             "net_arch": {"pi": list(ppo.net_arch), "vf": list(ppo.net_arch)},
-            "activation_fn": nn.Tanh,
+            "activation_fn": ACTIVATIONS[ppo.activation],
         },
         rollout_buffer_class=None if method.uses_true_reward else RelabelingRolloutBuffer,
         rollout_buffer_kwargs=None

@@ -10,7 +10,7 @@ from typing import Any
 
 import torch
 
-from hoil.algorithms.core import PPOConfig
+from hoil.algorithms.core import ACTIVATIONS, PPOConfig
 from hoil.algorithms.registry import make_method, validate_method_options
 from hoil.config import build_config
 from hoil.errors import HoilError
@@ -227,6 +227,8 @@ def check_ppo_config(ppo: PPOConfig) -> None:
     arch = ppo.net_arch
     if not isinstance(arch, tuple | list) or not all(integer(n) and n >= 1 for n in arch):
         refuse("net_arch", "a list of positive layer widths")
+    if ppo.activation not in ACTIVATIONS:
+        refuse("activation", f"one of {', '.join(ACTIVATIONS)}")
     for name in ("normalize_observations", "normalizer_from_pi1"):
         if not isinstance(getattr(ppo, name), bool):
             refuse(name, "true or false")
