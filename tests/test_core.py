@@ -291,6 +291,10 @@ def test_method_options_are_checked() -> None:
         make_method("gial")
     with pytest.raises(HoilError, match="takes no options"):
         make_method("ppo-l", {"update_every": 1})
+    assert make_method("iwre", {"queried_share": 0.5}).config.queried_share == 0.5
+    for bad in (0, 1, 1.5, True, "half"):  # range, or type, refused by name
+        with pytest.raises(HoilError, match=r"queried_share(: expected a| must be a) number"):
+            make_method("iwre", {"queried_share": bad})
 
 
 def _point_target_data(episodes: int) -> tuple[Demonstrations, EvolvingData]:

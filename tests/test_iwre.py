@@ -101,6 +101,31 @@ def test_the_selective_update_of_d_w2_runs_when_g2_does_and_moves_d_w2(tmp_path:
     assert not torch.equal(runs[True][0], runs[False][0])
 
 
+def test_queried_share_sets_the_latent_demonstrations_weight_in_d_w2s_positives(
+    tmp_path: Path,
+) -> None:
+    """``queried_share``: the queried positives carry that share of the positive weight
+    together, each the same, pi_1's weights unchanged; ``None`` (the paper) weighs each 1."""
+    demos, evolving = _data(tmp_path)
+    config = replace(AdversarialConfig(), importance_weights=False, rejection=False,
+                     warm_start=False, strategy="random")  # gail-rand  # fmt: skip
+    method = Adversarial(replace(config, queried_share=0.4), name="gail-rand")
+    _train(method, demos, evolving, Budget(1.0))
+    n_pi1, n_queried = len(evolving), len(method._queried)
+    assert n_queried > 0  # some revealed views passed D_w1 > 0.5
+    for share in (0.4, None):  # the same queried samples, weighed by each setting
+        method.config = replace(method.config, queried_share=share)
+        weights = method.positives().weights
+        assert len(weights) == n_pi1 + n_queried
+        torch.testing.assert_close(weights[:n_pi1], torch.ones(n_pi1))
+        queried = weights[n_pi1:]
+        assert torch.all(queried == queried[0])
+        if share is None:
+            assert float(queried[0]) == 1.0
+        else:
+            assert abs(float(queried.sum() / weights.sum()) - share) < 1e-6
+
+
 def test_rejection_guided_queries_without_rejection_models_are_refused_early(
     tmp_path: Path,
 ) -> None:

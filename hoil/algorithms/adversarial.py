@@ -129,6 +129,12 @@ class AdversarialConfig:
     time g2 is updated (Algorithm 2's "update D_w2 and g2 by Eq. 17"): their labels
     from D_w1 (expert or not), each weighed by g2's acceptance, so the overlap
     region O counts little. Off by default until measured (rejection only)."""
+    queried_share: float | None = None
+    """The share of D_w2's positive weight that the queried H samples carry together,
+    each the same (in (0, 1)). ``None``: each weighs 1, as a pi_1 sample does before
+    alpha (the paper's Eq. 9: their share is their count's, at most ``buffer_size``
+    against pi_1's samples). A share fixes how much the latent demonstrations, the
+    only expert-only samples the learner has, count however few they are."""
     consistent_normalization: bool = True
     """D_w2 sees the rollout's observations normalised with the statistics its
     positives are normalised with (the current ones); ``False``: as the policy saw
@@ -146,6 +152,11 @@ class AdversarialConfig:
         usable = sorted(set(STRATEGIES) - {"domain-confident"})  # it needs a domain classifier
         if self.strategy not in usable:
             raise OptionError(f"strategy must be one of {', '.join(usable)}, got {self.strategy!r}")
+        share = self.queried_share
+        if share is not None and not (
+            isinstance(share, int | float) and not isinstance(share, bool) and 0 < share < 1
+        ):
+            raise OptionError(f"queried_share must be a number in (0, 1) or none, got {share!r}")
         steps = self.d2_warm_start_steps
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
             raise OptionError(f"d2_warm_start_steps must be an integer >= 0, got {steps!r}")
@@ -435,8 +446,12 @@ class Adversarial(Method):
             return own
         queried = self._queried.arrays()
         obs = self.context.normalize_learner_obs(queried["obs"])
+        weights = torch.ones(len(obs))
+        share = self.config.queried_share
+        if share is not None:  # together share / (1 - share) times pi_1's total weight
+            weights *= share / (1 - share) * float(own.weights.sum()) / len(obs)
         extra = Samples(torch.as_tensor(obs, dtype=torch.float32),
-                        torch.as_tensor(queried["actions"]), torch.ones(len(obs)))  # fmt: skip
+                        torch.as_tensor(queried["actions"]), weights)  # fmt: skip
         return Samples(*(torch.cat([a, b.to(a.dtype)]) for a, b in zip(own, extra, strict=True)))
 
     # ------------------------------------------------- H/O/N labels (diagnostics)
