@@ -141,6 +141,11 @@ def test_the_paper_protocol_sets_the_papers_experts_pi1_and_reward() -> None:
                      "method_options": {"reward": {"form": "paper"}}}  # fmt: skip
     assert "method_options" not in protocol_settings("paper", "bc")  # BC learns no reward
     assert "data" not in protocol_settings("paper", "gail", "Qbert")  # no paper DQN experts
+    # Swimmer's family discount, for every method and protocol, under the flags
+    swimmer = {"ppo": {"gamma": 0.9999}}
+    assert protocol_settings("default", "ppo-l", "Swimmer") == swimmer
+    assert protocol_settings("paper", "iwre", "Swimmer")["ppo"] == swimmer["ppo"]
+    assert "ppo" not in protocol_settings("default", "iwre", "Walker2d")
     with pytest.raises(HoilError, match="unknown protocol 'papers'"):
         protocol_settings("papers", "iwre")
     cells = {c.name: c.config for c in preset_grid("method-comparison", "paper").cells()}

@@ -161,6 +161,9 @@ def test_config_file_and_a_runs_config_json_are_read_back(world, cache, tmp_path
     assert printed["method"] == "iw" and printed["seed"] == 8  # the flag over the file
     assert printed["ppo"]["learning_rate"] == 1e-4 and printed["data"]["demos"] == 4
     assert printed["ppo"]["n_envs"] == 8 and printed["budget_ratio"] == 0.25  # defaults shown
+    for flags, gamma in (([], 0.9999), (["--set", "ppo.gamma=0.99"], 0.99)):
+        assert run_cli(["train", "--env", "Swimmer", *flags, "--print-config"]) == 0
+        assert json.loads(capsys.readouterr().out)["ppo"]["gamma"] == gamma  # family, then flag
     toml.write_text("[ppo]\nlearning_rat = 1e-4\n")
     assert run_cli(["train", "--config", str(toml), "--print-config"]) == 1
     err = capsys.readouterr().err.strip()

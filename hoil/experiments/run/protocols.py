@@ -12,7 +12,9 @@ Every protocol starts from the settings of the env's kind (:data:`KIND_SETTINGS`
 on Atari the learner's RAM is scaled by 1/255 instead of normalised by running
 statistics (see ``PPOConfig.observation_scale``), as the zoo's RAM experts are, and
 the evaluation samples the policy's actions, as the zoo's Atari cards are measured
-(``EvaluationConfig.deterministic``).
+(``EvaluationConfig.deterministic``); then from those of its family
+(:data:`FAMILY_SETTINGS`): Swimmer's learner discounts with 0.9999, as its zoo
+expert was trained.
 """
 
 from __future__ import annotations
@@ -37,6 +39,16 @@ KIND_SETTINGS: dict[str, dict[str, Any]] = {
 }
 """Run settings by split kind, beneath every protocol's (for every method alike)."""
 
+FAMILY_SETTINGS: dict[str, dict[str, Any]] = {
+    # Swimmer's reward is a slow drift: PPO with the true reward on the learner view
+    # averaged 0.31 normalised over its last 10 evaluations of 1M steps at 0.99 and
+    # 0.56 at 0.9999, the zoo recipe's and rl-zoo3's discount; one seed of IWRE and
+    # GAIL could not tell the two apart (benchmarks/results/swimmer-discount-1M.md)
+    "Swimmer": {"ppo": {"gamma": 0.9999}},
+}
+"""Run settings by split family, over the kind's and beneath every protocol's (for
+every method alike): where an env's own RL needs them."""
+
 
 def protocol_settings(protocol: str, method: str, env: str = "Hopper") -> dict[str, Any]:
     """The run settings of ``protocol`` for ``method`` on ``env`` (nested, as ``--set``
@@ -48,7 +60,8 @@ def protocol_settings(protocol: str, method: str, env: str = "Hopper") -> dict[s
     if protocol not in PROTOCOLS:
         raise HoilError(f"unknown protocol {protocol!r}; known: {', '.join(PROTOCOLS)}")
     split = load_split(env)
-    settings = copy.deepcopy(merged(KIND_SETTINGS.get(split.kind, {}), PROTOCOLS[protocol]))
+    beneath = merged(KIND_SETTINGS.get(split.kind, {}), FAMILY_SETTINGS.get(split.family, {}))
+    settings = copy.deepcopy(merged(beneath, PROTOCOLS[protocol]))
     if isinstance(split, AtariSplit):
         settings.pop("data", None)
     options = settings.pop("method_options", {})
