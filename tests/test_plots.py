@@ -16,7 +16,9 @@ from hoil.experiments.plots import (
     REFERENCE_COLOUR,
     axis_label,
     bootstrap_interval,
+    discriminator_figure,
     figure_paths,
+    has_discriminator,
     has_hon,
     learning_curve_figure,
     method_colour,
@@ -126,3 +128,22 @@ def test_read_metrics_reads_empty_cells_as_nan(tmp_path: Path) -> None:
     assert rows[1] == {"step": 200.0, "eval/return_mean": 2.5, "hon/accuracy_H": 0.25}
     assert math.isnan(rows[0]["hon/accuracy_H"])
     assert not has_hon(rows)
+
+
+def test_the_discriminator_figure_shows_d_w2_and_the_queries_against_the_budget() -> None:
+    """D_w2's mean on the learner's samples and its two accuracies (left, 0 to 1), the
+    queries used against those released (right, from 0); only rows with D_w2's numbers."""
+    assert not has_discriminator(_rows())  # PPO-L, BC: no D_w2
+    rows = [{**r, "disc/d_learner_mean": 0.3 + 0.01 * i, "disc/accuracy_expert_side": 0.6,
+             "disc/accuracy_learner_side": 0.8, "oracle/queries_allowed": 25.0 * (i + 1)}
+            for i, r in enumerate(_rows())]  # fmt: skip
+    assert has_discriminator(rows)
+    fig = discriminator_figure(rows, "iwre on Qbert")
+    left, right = fig.axes
+    assert left.get_ylim() == (-0.02, 1.02) and right.get_ylim()[0] == 0
+    d_w2 = left.get_lines()[0]
+    assert list(d_w2.get_ydata()) == [0.3, 0.31, 0.32]
+    queries = {line.get_label(): list(line.get_ydata()) for line in right.get_lines()}
+    assert queries == {"queries allowed": [25.0, 50.0, 75.0], "queries used": [0.0, 5.0, 10.0]}
+    (legend,) = fig.legends
+    assert "D_w2 on the learner's samples (mean)" in [t.get_text() for t in legend.get_texts()]

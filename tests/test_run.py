@@ -32,6 +32,7 @@ def policy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
 def test_kill_9_and_resume_ends_with_the_same_numbers(tmp_path: Path, policy: str) -> None:
     args = [*TINY, "--method", "gail", "--expert", policy, "--pi1", policy, "--seed", "4"]
     assert main([*args, "--out", str(tmp_path / "whole")]) == 0
+    assert (tmp_path / "whole" / "discriminator.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     killed = tmp_path / "killed"
     cmd = [sys.executable, "-m", "hoil.cli", *args, "--out", str(killed)]
     proc = subprocess.Popen(cmd, env=os.environ.copy())
@@ -60,6 +61,7 @@ def test_ppo_l_run_writes_a_complete_folder(tmp_path: Path, policy: str) -> None
                 "learning_curve.png"}  # fmt: skip
     assert {p.name for p in out.iterdir()} >= expected
     assert not (out / "hon.png").exists()  # no diagnostics asked for
+    assert not (out / "discriminator.png").exists()  # no D_w2: the true reward
     assert (out / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = metric_rows_without_wall_time(out)
     assert [r["step"] for r in rows] == ["512", "1024"]

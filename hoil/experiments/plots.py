@@ -44,6 +44,9 @@ LABELS: dict[str, str] = {
     "oracle/queries_used": "queries used",
     "oracle/queries_allowed": "queries allowed",
     "time/wall_s": "wall time (s)",
+    "disc/d_learner_mean": "D_w2 on the learner's samples (mean)",
+    "disc/accuracy_expert_side": "D_w2's accuracy on its positives",
+    "disc/accuracy_learner_side": "D_w2's accuracy on the learner's samples",
     "hon/accuracy": "accuracy",
     "hon/percentage": "share of states",
     "budget": "budget ratio (queries per env step)",
@@ -286,6 +289,38 @@ def plot_learning_curve(
     (``{"expert": 3439.0, "random": 18.1}``), and the queries used on a second axis
     from 0; one legend for both axes, beside them. Saved by :func:`save_figure`."""
     return save_figure(learning_curve_figure(rows, title, references, method), path)
+
+
+def has_discriminator(rows: Sequence[dict[str, float]]) -> bool:
+    """Whether the rows carry D_w2's numbers (the adversarial methods)."""
+    return bool(rows) and any("disc/d_learner_mean" in r for r in rows)
+
+
+def discriminator_figure(rows: Sequence[dict[str, float]], title: str) -> Any:
+    """The figure :func:`plot_discriminator` saves."""
+    fig, (left, right) = new_figure(2)
+    steps = [r["step"] for r in rows]
+    for key, colour in (("disc/d_learner_mean", "C0"), ("disc/accuracy_expert_side", "C2"),
+                        ("disc/accuracy_learner_side", "C3")):  # fmt: skip
+        left.plot(steps, [r.get(key, math.nan) for r in rows], marker="o", ms=3,
+                  color=colour, label=axis_label(key))  # fmt: skip
+    left.axhline(0.5, color="0.6", lw=0.8, ls=":")
+    left.set(xlabel=axis_label("step"), ylim=(-0.02, 1.02), title=f"{title}: D_w2")
+    for key, style in (("oracle/queries_allowed", "--"), ("oracle/queries_used", "-")):
+        right.plot(steps, [r.get(key, math.nan) for r in rows], ls=style, color="0.15",
+                   label=axis_label(key))  # fmt: skip
+    right.set(xlabel=axis_label("step"), ylabel="queries", title=f"{title}: queries")
+    right.set_ylim(bottom=0)
+    outside_legend(fig, [left, right])
+    return fig
+
+
+def plot_discriminator(rows: Sequence[dict[str, float]], path: Path, title: str) -> Path:
+    """D_w2's mean output on the learner's samples and its accuracy on each side (left;
+    a dotted line at 0.5), and the queries used against those released (right), against
+    env steps: whether the learner-view discriminator keeps a signal and the queries go
+    on being made."""
+    return save_figure(discriminator_figure(rows, title), path)
 
 
 def has_hon(rows: Sequence[dict[str, float]]) -> bool:

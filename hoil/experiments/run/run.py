@@ -315,15 +315,24 @@ class Run:
         self._plot(rows)
 
     def _plot(self, rows: list[dict[str, Any]]) -> None:
-        """``learning_curve.png`` (and ``hon.png`` with diagnostics), redrawn with the
-        metrics so that an interrupted run has figures up to its last evaluation."""
-        from hoil.experiments.plots import has_hon, plot_hon, plot_learning_curve
+        """``learning_curve.png`` (and ``discriminator.png`` where the method has D_w2,
+        ``hon.png`` with diagnostics), redrawn with the metrics so that an interrupted
+        run has figures up to its last evaluation."""
+        from hoil.experiments.plots import (
+            has_discriminator,
+            has_hon,
+            plot_discriminator,
+            plot_hon,
+            plot_learning_curve,
+        )
 
         title = self.config.title
         plot_learning_curve(
             rows, self.out / "learning_curve.png", title, self.references or None,
             method=self.config.method,
         )  # fmt: skip
+        if has_discriminator(rows):
+            plot_discriminator(rows, self.out / "discriminator.png", title)
         if has_hon(rows):
             plot_hon(rows, self.out / "hon.png", title)
 
