@@ -98,6 +98,28 @@ def test_the_learners_activation_is_the_configured_one() -> None:
         assert not any(isinstance(m, other) for m in layers)
 
 
+def test_ppo_updates_on_the_scaled_ram_it_acted_on() -> None:
+    """Atari's RAM is uint8; scaled by 1/255 it must reach PPO's rollout buffer (and the
+    hook's batch) as those floats, not cast back to the env's uint8 (0 or 1), for the
+    true-reward learner and a learned-reward one alike."""
+    n = 4
+    starts = np.array([0, 2, 4])
+    demos = Demonstrations("Qbert-v5", np.zeros((n, 4, 84, 84), np.uint8),
+                           np.zeros(n, np.int64), starts, np.zeros(2))  # fmt: skip
+    evolving = EvolvingData("Qbert-v5", demos.observations, np.zeros((n, 128), np.uint8),
+                            np.zeros(n, np.int64), starts, np.zeros(2))  # fmt: skip
+    ppo = PPOConfig(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, observation_scale=1 / 255)
+    for method in (PPOL(), Recorder()):
+        model, _ = build_learner("Qbert", method, demos, evolving, Budget(float("inf")), ppo, 0)
+        model.learn(32)
+        stored = model.rollout_buffer.observations
+        assert stored.dtype == np.float32 and np.all((stored >= 0) & (stored <= 1))
+        assert np.any((stored > 0) & (stored < 1))  # RAM bytes other than 0 and 255
+    for learner_obs, _views in method.seen:
+        assert np.any((learner_obs > 0) & (learner_obs < 1))
+        np.testing.assert_array_equal(np.round(learner_obs * 255) / 255, learner_obs)
+
+
 def test_hook_sees_actions_clipped_as_the_env_received_them() -> None:
     """PPO stores its unclipped Gaussian samples; the demonstrations hold clipped
     actions, so the discriminators must see clipped ones too (else the range alone
