@@ -146,4 +146,5 @@ def test_the_discriminator_figure_shows_d_w2_and_the_queries_against_the_budget(
     queries = {line.get_label(): list(line.get_ydata()) for line in right.get_lines()}
     assert queries == {"queries allowed": [25.0, 50.0, 75.0], "queries used": [0.0, 5.0, 10.0]}
     (legend,) = fig.legends
-    assert "D_w2 on the learner's samples (mean)" in [t.get_text() for t in legend.get_texts()]
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert "learner-view discriminator on the learner's samples (mean)" in labels

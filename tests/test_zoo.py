@@ -266,12 +266,13 @@ def test_bfloat16_runs_the_cnn_under_autocast_and_float32_elsewhere() -> None:
     net = torch.nn.Sequential(NatureCNN(space, 512, normalized_image=True),
                               torch.nn.Linear(512, 6))  # fmt: skip
     x = torch.rand(8, 4, 84, 84)
-    plain_features, plain = net[0](x), net(x)
-    use_precision(net, "float32")
-    assert torch.equal(net(x), plain)
-    use_precision(net, "bfloat16")
-    features = net[0](x)
-    assert features.dtype == torch.float32 and net(x).dtype == torch.float32
+    with torch.no_grad():  # inference only: the comparison needs no graph
+        plain_features, plain = net[0](x), net(x)
+        use_precision(net, "float32")
+        assert torch.equal(net(x), plain)
+        use_precision(net, "bfloat16")
+        features = net[0](x)
+        assert features.dtype == torch.float32 and net(x).dtype == torch.float32
     assert not torch.equal(features, plain_features)
     scale = plain_features.abs().max()
     assert float((features - plain_features).abs().max() / scale) < 0.05

@@ -44,9 +44,9 @@ LABELS: dict[str, str] = {
     "oracle/queries_used": "queries used",
     "oracle/queries_allowed": "queries allowed",
     "time/wall_s": "wall time (s)",
-    "disc/d_learner_mean": "D_w2 on the learner's samples (mean)",
-    "disc/accuracy_expert_side": "D_w2's accuracy on its positives",
-    "disc/accuracy_learner_side": "D_w2's accuracy on the learner's samples",
+    "disc/d_learner_mean": "learner-view discriminator on the learner's samples (mean)",
+    "disc/accuracy_expert_side": "its accuracy on its positives",
+    "disc/accuracy_learner_side": "its accuracy on the learner's samples",
     "hon/accuracy": "accuracy",
     "hon/percentage": "share of states",
     "budget": "budget ratio (queries per env step)",
@@ -305,7 +305,11 @@ def discriminator_figure(rows: Sequence[dict[str, float]], title: str) -> Any:
         left.plot(steps, [r.get(key, math.nan) for r in rows], marker="o", ms=3,
                   color=colour, label=axis_label(key))  # fmt: skip
     left.axhline(0.5, color="0.6", lw=0.8, ls=":")
-    left.set(xlabel=axis_label("step"), ylim=(-0.02, 1.02), title=f"{title}: D_w2")
+    left.set(
+        xlabel=axis_label("step"),
+        ylim=(-0.02, 1.02),
+        title=f"{title}: the learner-view discriminator",
+    )
     for key, style in (("oracle/queries_allowed", "--"), ("oracle/queries_used", "-")):
         right.plot(steps, [r.get(key, math.nan) for r in rows], ls=style, color="0.15",
                    label=axis_label(key))  # fmt: skip
