@@ -232,8 +232,8 @@ def build_learner(
         venv = VecNormalize(two_view, norm_obs=norm_obs, norm_reward=True, gamma=ppo.gamma)
     else:
         venv = VecNormalize(hidden, norm_obs=norm_obs, norm_reward=False, gamma=ppo.gamma)
+    shape = venv.observation_space.shape
     if norm_obs and ppo.observation_scale is not None:
-        shape = venv.observation_space.shape
         venv.obs_rms = FixedObservationScale(shape, ppo.observation_scale, venv.epsilon)
     if norm_obs and not np.issubdtype(venv.observation_space.dtype, np.floating):
         # VecNormalize hands the policy float observations but keeps the env's space,
@@ -241,7 +241,6 @@ def build_learner(
         # uint8 RAM, scaled to [0, 1], would be stored truncated to 0 or 1, and PPO
         # would update the policy on those instead of what it acted on.
         clip = float(venv.clip_obs)
-        shape = venv.observation_space.shape
         venv.observation_space = spaces.Box(-clip, clip, shape, np.float32)
     generator = torch.Generator().manual_seed(seed)
     context = LearnerContext(

@@ -262,10 +262,16 @@ def changed_fields(mine: dict[str, Any], theirs: dict[str, Any]) -> list[str]:
     return sorted(k for k in mine.keys() | theirs.keys() if mine.get(k) != theirs.get(k))
 
 
+def as_recorded(config: RunConfig) -> dict[str, Any]:
+    """``config`` as config.json holds it: JSON's view of its dict (tuples as lists), so
+    that it compares field by field with a recorded one."""
+    return json.loads(json.dumps(config.to_dict()))
+
+
 def with_later_defaults(recorded: dict[str, Any]) -> dict[str, Any]:
     """A recorded run config (config.json's ``config``) as this version writes it, in
     JSON's terms: the fields added after it was recorded at their defaults, which are
     the behaviour it was trained with (a new field's default keeps the old behaviour).
     Raises (:class:`HoilError`, ``ValueError``, ``TypeError``, ``KeyError``) where it
     does not parse, a field this version does not know included."""
-    return json.loads(json.dumps(RunConfig.from_dict(recorded).to_dict()))
+    return as_recorded(RunConfig.from_dict(recorded))

@@ -36,7 +36,13 @@ from hoil.experiments.run.checkpoint import (
     save_checkpoint,
     write_offline_state,
 )
-from hoil.experiments.run.config import EVAL_SEED, RunConfig, changed_fields, with_later_defaults
+from hoil.experiments.run.config import (
+    EVAL_SEED,
+    RunConfig,
+    as_recorded,
+    changed_fields,
+    with_later_defaults,
+)
 from hoil.experiments.run.logs import (
     configure_logger,
     log_evaluation,
@@ -105,7 +111,7 @@ class Run:
             if has_checkpoint:
                 raise HoilError(f"{path}: unreadable run config ({one_line(err)})") from None
             return None
-        mine = json.loads(json.dumps(self.config.to_dict()))
+        mine = as_recorded(self.config)
         # a run may be extended to more steps, nothing else may change
         changed = [k for k in changed_fields(mine, _with_defaults(theirs)) if k != "schedule.steps"]
         if changed and has_checkpoint:

@@ -48,12 +48,12 @@ def recorded_config(run_dir: Path) -> dict[str, Any] | None:
 def config_differences(cell: Cell, run_dir: Path) -> list[str] | None:
     """The config fields in which the run of ``run_dir`` differs from ``cell``'s (dotted
     names; empty when they agree); ``None`` when the folder has no readable config."""
-    from hoil.experiments.run.config import changed_fields
+    from hoil.experiments.run.config import as_recorded, changed_fields
 
     theirs = recorded_config(run_dir)
     if theirs is None:
         return None
-    return changed_fields(_plain(cell.config.to_dict()), theirs)
+    return changed_fields(as_recorded(cell.config), theirs)
 
 
 def check_done_cell(cell: Cell, run_dir: Path) -> None:
@@ -120,8 +120,3 @@ def _revision(run_dir: Path) -> str:
     except (OSError, ValueError, KeyError, TypeError):
         revision = None
     return f"hoil {revision[:7]}" if isinstance(revision, str) else "revision not recorded"
-
-
-def _plain(tree: dict[str, Any]) -> dict[str, Any]:
-    """JSON's view of ``tree`` (tuples as lists), as config.json holds it."""
-    return json.loads(json.dumps(tree))
