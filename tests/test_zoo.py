@@ -226,6 +226,18 @@ def test_pi1_is_the_checkpoint_nearest_0_35_inside_the_range() -> None:
     assert "paper" not in choose_roles(rows[-1], sparse, 10.0, 110.0, "Qbert")
 
 
+def test_pi1_comes_from_before_the_expert() -> None:
+    # random 10, expert 110 at step 2; the run then collapses: step 3 (48, 0.38) is
+    # nearer 0.35 than step 1 (40, 0.30) but comes after the expert
+    rows = [{"step": s, "mean": m} for s, m in enumerate([10.0, 40.0, 110.0, 48.0, 20.0])]
+    chosen = choose_roles(rows[2], rows, 10.0, 110.0, "Qbert")
+    assert chosen["pi1"]["step"] == 1
+    assert [c["step"] for c in chosen["pi1_ranking"]] == [1]
+    # an expert at the run's first trained checkpoint leaves only later ones: step 4
+    # (20, 0.33 of random 10 .. expert 40) is then the nearest
+    assert choose_roles(rows[1], rows[1:], 10.0, 40.0, "Qbert")["pi1"]["step"] == 4
+
+
 @pytest.mark.slow
 def test_export_ships_files_whose_returns_re_measure(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"

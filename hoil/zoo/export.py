@@ -4,9 +4,10 @@ From the evaluated checkpoints of one or more runs of a family
 (:mod:`hoil.zoo.train`):
 
 - **expert**: the checkpoint with the highest evaluation return;
-- **pi1**: a checkpoint of the expert's own run whose normalised return
-  ``(R - R_random) / (R_expert - R_random)`` is closest to 0.35 within [0.2, 0.5]
-  (non-optimal, yet its behaviour overlaps the expert's);
+- **pi1**: a checkpoint of the expert's own run, from before the expert's, whose
+  normalised return ``(R - R_random) / (R_expert - R_random)`` is closest to 0.35
+  within [0.2, 0.5] (non-optimal, yet its behaviour overlaps the expert's: a policy
+  on the way to the expert, as the paper's pi_1 trained for fewer steps);
 - **paper** (MuJoCo): the checkpoint of the same run whose return is closest to
   the paper's expert (supplement Table 1), to reproduce the paper's setting.
 
@@ -130,11 +131,16 @@ def choose_roles(
     ``r_random`` and ``r_expert`` are the measured returns that normalise them.
     The untrained policy (step 0) is no candidate: on Reacher it stands still
     and scores like the paper's expert, which says nothing about imitation.
+    pi_1 comes from before the expert's step (wherever the run has such
+    checkpoints): a run that collapses after its peak (Qbert's RAM PPO fell from
+    4,000 to 500 between 2.4M and 3.3M steps) has late checkpoints that score like
+    a pi_1 but are a broken expert, not a policy on the way to it.
     """
     own_run = [c for c in own_run if c["step"] > 0] or own_run
+    earlier = [c for c in own_run if c["step"] < best["step"]] or own_run
     closeness = _pi1_closeness(r_random, r_expert)
-    chosen = {"expert": best, "pi1": min(own_run, key=closeness)}
-    chosen["pi1_ranking"] = sorted(own_run, key=closeness)  # type: ignore[assignment]
+    chosen = {"expert": best, "pi1": min(earlier, key=closeness)}
+    chosen["pi1_ranking"] = sorted(earlier, key=closeness)  # type: ignore[assignment]
     if family in PAPER_EXPERT_RETURN:
         target = PAPER_EXPERT_RETURN[family]
         chosen["paper"] = min(own_run, key=lambda c: abs(c["mean"] - target))
