@@ -140,6 +140,8 @@ def test_the_discriminator_figure_shows_d_w2_and_the_queries_against_the_budget(
     assert has_discriminator(rows)
     fig = discriminator_figure(rows, "iwre on Qbert")
     left, right = fig.axes
+    assert fig.get_suptitle() == "iwre on Qbert"
+    assert (left.get_title(), right.get_title()) == ("the learner-view discriminator", "queries")
     assert left.get_ylim() == (-0.02, 1.02) and right.get_ylim()[0] == 0
     d_w2 = left.get_lines()[0]
     assert list(d_w2.get_ydata()) == [0.3, 0.31, 0.32]

@@ -308,13 +308,14 @@ def discriminator_figure(rows: Sequence[dict[str, float]], title: str) -> Any:
     left.set(
         xlabel=axis_label("step"),
         ylim=(-0.02, 1.02),
-        title=f"{title}: the learner-view discriminator",
+        title="the learner-view discriminator",
     )
     for key, style in (("oracle/queries_allowed", "--"), ("oracle/queries_used", "-")):
         right.plot(steps, [r.get(key, math.nan) for r in rows], ls=style, color="0.15",
                    label=axis_label(key))  # fmt: skip
-    right.set(xlabel=axis_label("step"), ylabel="queries", title=f"{title}: queries")
+    right.set(xlabel=axis_label("step"), ylabel="queries", title="queries")
     right.set_ylim(bottom=0)
+    fig.suptitle(title)  # once above both: a run's name in each title overlapped
     outside_legend(fig, [left, right])
     return fig
 
