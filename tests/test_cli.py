@@ -193,3 +193,27 @@ def test_demo_counts_each_sample_once_and_prints_valid_json(capsys):
     summary = json.loads(out[: out.rindex("}") + 1])
     assert summary["oracle/queries_used"] == 40 and summary["oracle/repeat_reveals"] == 0
     assert summary["oracle/queries_allowed"] == "unlimited"
+
+
+def _command_paths(parser, path=()):
+    """Every command path of the parser tree: (), ("zoo",), ("zoo", "train"), ..."""
+    import argparse
+
+    yield path
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _command_paths(sub, (*path, name))
+
+
+def test_every_command_prints_its_help(capsys):
+    """``--help`` works at every level: argparse %-formats each help string, so a bare
+    '%' in one (e.g. '20-50%') crashed ``hoil zoo --help`` with a TypeError."""
+    from hoil.cli import build_parser
+
+    paths = list(_command_paths(build_parser()))
+    assert ("zoo",) in paths and ("zoo", "export") in paths and ("sweep",) in paths
+    for path in paths:
+        code, out, err = _run(capsys, *path, "--help")
+        assert code == 0, (path, err)
+        assert out.startswith("usage: hoil"), path

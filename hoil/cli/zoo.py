@@ -57,7 +57,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     zoo_export.set_defaults(func=_cmd_zoo_export)
     zoo_paper = zoo_commands.add_parser(
         "export-paper-pi1",
-        help="add to a card a pi_1 at 20-50% of its paper-strength expert (the paper protocol)",
+        help="add to a card a pi_1 at 20-50%% of its paper-strength expert (the paper protocol)",
     )
     zoo_paper.add_argument("env", help="split name")
     zoo_paper.add_argument("--run", type=Path, action="append", required=True,
