@@ -138,9 +138,9 @@ def choose_roles(
     """
     own_run = [c for c in own_run if c["step"] > 0] or own_run
     earlier = [c for c in own_run if c["step"] < best["step"]] or own_run
-    closeness = _pi1_closeness(r_random, r_expert)
-    chosen = {"expert": best, "pi1": min(earlier, key=closeness)}
-    chosen["pi1_ranking"] = sorted(earlier, key=closeness)  # type: ignore[assignment]
+    ranking = sorted(earlier, key=_pi1_closeness(r_random, r_expert))
+    chosen = {"expert": best, "pi1": ranking[0]}
+    chosen["pi1_ranking"] = ranking  # type: ignore[assignment]
     if family in PAPER_EXPERT_RETURN:
         target = PAPER_EXPERT_RETURN[family]
         chosen["paper"] = min(own_run, key=lambda c: abs(c["mean"] - target))
