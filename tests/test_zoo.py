@@ -83,6 +83,32 @@ def test_training_checkpoints_resume_and_extract_the_sb3_actor(tmp_path: Path) -
         train(other, log=lambda _: None)
 
 
+def test_a_run_stopped_at_a_step_matches_the_uninterrupted_run_and_goes_on(
+    tmp_path: Path,
+) -> None:
+    """``until_step`` (``hoil zoo train --until``) re-trains a card's expert to its
+    checkpoint: the learning-rate schedule is the whole run's, so the checkpoints up
+    to there are the uninterrupted run's (one machine, one process: the same numbers)."""
+    whole = TrainRun("Hopper", 0, tmp_path / "whole", total_steps=8192, checkpoint_every=2048)
+    train(whole, log=lambda _: None)
+    part = TrainRun("Hopper", 0, tmp_path / "part", total_steps=8192, checkpoint_every=2048,
+                    until_step=3000)  # fmt: skip
+    stopped = train(part, log=lambda _: None)
+    assert stopped["step"] == 4096  # the first checkpoint at or after 3000
+    rows = json.loads((tmp_path / "part" / "evaluations.json").read_text())
+    assert [r["step"] for r in rows] == [0, 2048, 4096]
+    for name in ("step_2048.npz", "step_4096.npz"):
+        ours = np.load(tmp_path / "part" / "candidates" / name)
+        theirs = np.load(tmp_path / "whole" / "candidates" / name)
+        for key in ours.files:
+            np.testing.assert_array_equal(ours[key], theirs[key], err_msg=f"{name}: {key}")
+    assert train(part, log=lambda _: None)["step"] == 4096  # asked again: already there
+    config = json.loads((tmp_path / "part" / "config.json").read_text())
+    assert [s["until_step"] for s in config["segments"]] == [3000, 3000]
+    rest = TrainRun("Hopper", 0, tmp_path / "part", total_steps=8192, checkpoint_every=2048)
+    assert train(rest, log=lambda _: None)["step"] == 8192  # and it goes on to the end
+
+
 def test_a_pixel_actor_ships_and_acts_as_sb3s_cnn_policy(tmp_path: Path) -> None:
     """PPO's CnnPolicy (NatureCNN) on Qbert's pixel view: the shipped actor's action
     logits and greedy actions are SB3's, before and after a save and load."""

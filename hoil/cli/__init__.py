@@ -6,7 +6,7 @@ command (group) is a module of this package with a ``register(commands)``.
     hoil splits export NAME [-o FILE]     a standalone split file (reuse it anywhere)
     hoil splits validate FILE [--check-env]
     hoil demo [--split Hopper] [--budget-ratio 0.25] ...
-    hoil zoo train ENV [--seed 0] [--steps N] [--out DIR]   train an expert (resumable)
+    hoil zoo train ENV [--seed 0] [--steps N] [--until STEP] [--out DIR]   train (resumable)
     hoil zoo export ENV --run DIR [--run DIR ...]           pick expert/pi_1/paper, write cards
     hoil zoo list                                           the shipped policies' cards
     hoil data make ENV [--seed 0] [--demos 20] [--evolving 20] [--cache DIR] [--force]

@@ -1,7 +1,7 @@
 """``hoil zoo``: the experts and pi_1 policies, trained with their recipes,
 exported as checkpoints with cards, and listed.
 
-    hoil zoo train ENV [--seed 0] [--steps N] [--out DIR]   train an expert (resumable)
+    hoil zoo train ENV [--seed 0] [--steps N] [--until STEP] [--out DIR]   train (resumable)
     hoil zoo export ENV --run DIR [--run DIR ...]           pick expert/pi_1/paper, write cards
     hoil zoo export-paper-pi1 ENV --run DIR                 add the paper protocol's pi_1
     hoil zoo references ENV [ENV ...]                       measure the stand-still references
@@ -34,6 +34,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     zoo_train.add_argument("env", help="split name: Hopper, Hopper-v5, Qbert, ...")
     zoo_train.add_argument("--seed", type=_seed, default=0)
     zoo_train.add_argument("--steps", type=_positive_int, help="total env steps (default: recipe)")
+    zoo_train.add_argument("--until", type=_positive_int, metavar="STEP",
+                           help="stop at the first checkpoint at or after STEP, keeping the "
+                           "schedule of --steps (run again without it to go on)")  # fmt: skip
     zoo_train.add_argument("--out", type=Path, help="run folder (default: the cache's zoo/runs)")
     zoo_train.add_argument("--threads", type=_threads, default=1, help="torch threads")
     zoo_train.add_argument("--recipe", default="default",
@@ -88,7 +91,7 @@ def _cmd_zoo_train(args: argparse.Namespace) -> None:
         split.name, args.seed, args.recipe
     )
     run = TrainRun(split=split.name, seed=args.seed, out_dir=out, total_steps=args.steps,
-                   threads=args.threads, variant=args.recipe,
+                   until_step=args.until, threads=args.threads, variant=args.recipe,
                    precision=args.precision)  # fmt: skip
     state = train(run)
     print(f"{out}: trained to {state['step']} steps; next: hoil zoo export {args.env} --run {out}")

@@ -67,6 +67,12 @@ class TrainRun:
     """Override of the recipe's ``total_steps`` (short runs, tests)."""
     checkpoint_every: int | None = None
     """Override of the recipe's ``checkpoint_every``."""
+    until_step: int | None = None
+    """Stop at the first checkpoint at or after this step (``None``: train to the end).
+    The learning-rate schedule stays that of the whole run, so the checkpoints up
+    to here are those of an uninterrupted run (on one machine, the same numbers): a
+    card's expert is re-trained to its step without the rest of the run, and the
+    run goes on when trained again without it."""
     threads: int = 1
     """torch threads; 1 lets two runs share two cores without contention."""
     variant: str = "default"
@@ -224,6 +230,7 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
     segment = {
         "from_step": state["step"],
         "total_steps": total,
+        "until_step": run.until_step,
         "precision": run.precision,
         "command": " ".join(sys.argv),
         "versions": versions(),
@@ -245,7 +252,8 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
         if state["step"]
         else []
     )
-    if state["step"] >= total:
+    stop_at = min(total, run.until_step or total)
+    if state["step"] >= stop_at:
         log(f"{out}: already trained to {state['step']} steps")
         return state
 
@@ -326,25 +334,29 @@ def train(run: TrainRun, log: Any = print) -> dict[str, Any]:
         def __init__(self) -> None:
             super().__init__()
             self.next = next_checkpoint(state["step"])
+            self.stopped = False
 
         def _on_step(self) -> bool:
-            return True
+            return not self.stopped
 
         def _on_rollout_start(self) -> None:
             # Called after the previous update: the policy and normaliser agree.
             if self.num_timesteps >= self.next:
                 checkpoint(self.num_timesteps)
                 self.next = next_checkpoint(self.num_timesteps)
+                # learn() ends at the next env step, before any further update
+                self.stopped = self.num_timesteps >= stop_at
 
     if state["step"] == 0:
         checkpoint(0)  # the untrained policy is a candidate too (pi_1 floor)
+    callback = Checkpoints()
     model.learn(
         total_timesteps=total - state["step"],
-        callback=Checkpoints(),
+        callback=callback,
         reset_num_timesteps=False,
         progress_bar=False,
     )
-    if model.num_timesteps > state["step"]:
+    if not callback.stopped and model.num_timesteps > state["step"]:
         checkpoint(model.num_timesteps)
     venv.close()
     return {**state, "evaluation": evaluations[-1]}
