@@ -292,6 +292,52 @@ def test_export_ships_files_whose_returns_re_measure(tmp_path: Path) -> None:
     assert entry["normalised_to_paper"] == round((entry["return_mean"] - low) / (paper - low), 4)
 
 
+def test_a_new_export_takes_over_the_reference_measured_on_the_same_terms(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The stand-still reference depends on the env alone: an export that replaces a
+    card takes it over (re-normalised) instead of measuring it again, unless the
+    env, its episodes or the env packages' versions changed."""
+    from hoil.zoo import references
+
+    run_dir = tmp_path / "run"
+    train(TrainRun("Swimmer", 0, run_dir, total_steps=2048, checkpoint_every=1024), _quiet)
+    zoo = tmp_path / "zoo"
+    first = export("Swimmer", [run_dir], into=zoo, episodes=2, log=_quiet)
+    measured = first["references"]["stand_still"]
+    calls: list[int] = []
+    real = references.stand_still_reference
+    monkeypatch.setattr(
+        references, "stand_still_reference", lambda *a, **k: calls.append(1) or real(*a, **k)
+    )
+    fidelity: list[str] = []
+    real_fidelity = references._policy_fidelity
+
+    def counting_fidelity(split, card, *rest):  # type: ignore[no-untyped-def]
+        found = real_fidelity(split, card, *rest)
+        fidelity.extend(role for role, _ in found)
+        return found
+
+    monkeypatch.setattr(references, "_policy_fidelity", counting_fidelity)
+    second = export("Swimmer", [run_dir], into=zoo, episodes=2, log=_quiet)
+    still = second["references"]["stand_still"]
+    assert calls == [] and fidelity == []  # nothing measured twice
+    assert still["returns"] == measured["returns"] and still["measured_on"] == first["date"]
+    policies = second["policies"]
+    low, high = policies["random"]["return_mean"], policies["expert"]["return_mean"]
+    assert still["normalised"] == round((still["return_mean"] - low) / (high - low), 4)
+    # another env package version: measured again
+    card_path = zoo / "Swimmer-v5" / "card.json"
+    card = json.loads(card_path.read_text())
+    card["versions"]["mujoco"] = "0.0.1"
+    card_path.write_text(json.dumps(card))
+    third = export("Swimmer", [run_dir], into=zoo, episodes=2, log=_quiet)
+    assert calls == [1] and "measured_on" not in third["references"]["stand_still"]
+    # other episodes: measured again
+    assert references.reusable_reference(third, {**third, "episodes": 3}) is None
+    assert references.reusable_reference(None, third) is None
+
+
 @pytest.mark.skipif(not BF16, reason="this CPU has no bfloat16 units")
 def test_bfloat16_runs_the_cnn_under_autocast_and_float32_elsewhere() -> None:
     """The NatureCNN's features come back as float32, rounded as bfloat16 arithmetic

@@ -160,6 +160,15 @@ def _measure(actor: Any, split: Any, acts_on: str, episodes: int) -> dict[str, A
     }
 
 
+def _read_card(path: Path) -> dict[str, Any] | None:
+    """The card at ``path`` (the one an export replaces), or ``None`` if unreadable."""
+    try:
+        card = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return card if isinstance(card, dict) else None
+
+
 def _run_config(run_dir: Path) -> dict[str, Any]:
     """A zoo run's ``config.json``, checked for what export reads (one-line errors)."""
     path = run_dir / "config.json"
@@ -253,13 +262,14 @@ def export(
     }
     target_dir = (into or zoo_dir()) / split.name
     target_dir.mkdir(parents=True, exist_ok=True)
+    previous = _read_card(target_dir / "card.json")
     for role, c in chosen.items():
         shutil.copyfile(
             c["run"] / "candidates" / f"step_{c['step']}.npz", target_dir / f"{role}.npz"
         )
     atomic_write_text(target_dir / "card.json", json.dumps(card, indent=2) + "\n")
-    log(f"{split.name}: measuring the stand-still reference")
-    card = add_references(split, into)
+    log(f"{split.name}: the stand-still reference")
+    card = add_references(split, into, previous)
     log(
         f"{split.name}: expert {r_expert:.1f}, pi1 {policies['pi1']['return_mean']:.1f} "
         f"({policies['pi1']['normalised']:.2f}), random {r_random:.1f} -> {target_dir}"

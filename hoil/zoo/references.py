@@ -138,9 +138,42 @@ def stand_still_reference(
     return entry
 
 
-def add_references(split: str | Split, zoo: Path | None = None) -> dict[str, Any]:
+ENV_PACKAGES = ("gymnasium", "mujoco", "ale-py")
+"""The packages whose versions decide an env's dynamics, hence a reference's episodes."""
+
+
+def reusable_reference(previous: dict[str, Any] | None, card: dict[str, Any]) -> dict | None:
+    """``previous`` card's stand-still entry where it was measured on ``card``'s terms
+    (the env, the episodes and their seed, the env packages' versions), else ``None``.
+
+    The reference depends on the env alone, not on the card's policies: a new
+    export of a card takes it over instead of measuring it again (ChopperCommand's
+    no-op helicopter never dies, so its 50 episodes run to the 27,000-step cap:
+    25 of the export's 40 minutes)."""
+    entry = (previous or {}).get("references", {}).get("stand_still")
+    if not entry or previous is None:
+        return None
+    same_env = previous.get("env_id") == card["env_id"]
+    same_episodes = (entry.get("episodes"), entry.get("eval_seed")) == (
+        card.get("episodes"),
+        card.get("eval_seed"),
+    )
+    was, now = previous.get("versions", {}), card.get("versions", {})
+    same_versions = all(was.get(name) == now.get(name) for name in ENV_PACKAGES)
+    if not (same_env and same_episodes and same_versions):
+        return None
+    return {**entry, "measured_on": entry.get("measured_on", previous.get("date"))}
+
+
+def add_references(
+    split: str | Split, zoo: Path | None = None, previous: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """Measure the references of a shipped card and write them into it (atomically);
-    returns the card. The card's own episodes, seed and evaluation cap are used."""
+    returns the card. The card's own episodes, seed and evaluation cap are used.
+    ``previous`` (the card this one replaces) lends its stand-still entry where
+    :func:`reusable_reference` allows; the normalised score is recomputed on the new
+    card's scale. The policies' lengths and distances are measured where the card
+    lacks them (an export records them as it measures the returns)."""
     from hoil.zoo.export import ATARI_EVAL_MAX_STEPS, EXPORT_SEED
     from hoil.zoo.shipped import zoo_dir
 
@@ -152,7 +185,9 @@ def add_references(split: str | Split, zoo: Path | None = None) -> dict[str, Any
         raise HoilError(f"{path}: no readable zoo card ({err})") from None
     max_steps = ATARI_EVAL_MAX_STEPS if isinstance(split, AtariSplit) else None
     episodes, seed = int(card.get("episodes", 50)), int(card.get("eval_seed", EXPORT_SEED))
-    entry = stand_still_reference(split, episodes, seed, max_steps)
+    entry = reusable_reference(previous, card) or stand_still_reference(
+        split, episodes, seed, max_steps
+    )
     policies = card["policies"]
     low, high = policies["random"]["return_mean"], policies["expert"]["return_mean"]
     entry["normalised"] = round((entry["return_mean"] - low) / (high - low), 4)
@@ -174,8 +209,9 @@ def _policy_fidelity(
     from hoil.zoo.export import role_actor
 
     measured = []
-    for role in card["policies"]:
-        if role != "random" and not (folder / f"{role}.npz").is_file():
+    for role, entry in card["policies"].items():
+        shipped = role == "random" or (folder / f"{role}.npz").is_file()
+        if "length_mean" in entry or not shipped:
             continue
         actor, acts_on = role_actor(split, folder, role)
         measured.append(
