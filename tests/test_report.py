@@ -162,8 +162,9 @@ def test_scores_json_has_one_row_per_finished_run(sweep: Path) -> None:
     finished = [r for r in collect_runs(sweep) if r.finished]
     assert len(rows) == len(finished) > 0
     keys = {"env", "method", "budget_ratio", "demos", "seed", "steps", "final_normalised",
-            "final_return", "length_mean", "forward_distance", "expert_action_error",
-            "queries_used", "stands_still", "expert", "revision"}  # fmt: skip
+            "final_return", "last5_normalised", "peak_normalised", "length_mean",
+            "forward_distance", "expert_action_error", "queries_used", "stands_still",
+            "expert", "revision"}  # fmt: skip
     assert all(set(row) == keys for row in rows)
     by_cell = {(r["env"], r["method"], r["budget_ratio"], r["demos"], r["seed"]) for r in rows}
     assert len(by_cell) == len(rows)  # one row per run
@@ -217,6 +218,34 @@ def test_the_cells_table_counts_the_runs_that_stand_still(tmp_path: Path) -> Non
         False,
         False,
     ]
+
+
+def test_a_run_that_collapses_at_the_end_shows_its_peak_and_last_evaluations(
+    tmp_path: Path,
+) -> None:
+    """The final evaluation alone hides a collapse (Qbert's 2M IWRE run: best 0.52,
+    final 0.27): the cells table and scores.json carry the mean of the last 5
+    evaluations and the peak beside it."""
+    _fake_run(tmp_path, "Qbert-v5", "iwre", 0.25, 20, 0,
+              {"eval/return_mean": 1.0, "eval/normalised": 1.0}, steps=4096,
+              done_steps=4096)  # fmt: skip
+    metrics = tmp_path / "Qbert-v5" / "iwre" / "b0.25" / "demos20" / "seed0" / "metrics.csv"
+    rows = list(csv.DictReader(metrics.open()))
+    # 8 evaluations: up to 0.9 at the 4th, then down to 0.1 at the end
+    for row, score in zip(rows, (0.2, 0.4, 0.6, 0.9, 0.5, 0.3, 0.2, 0.1), strict=True):
+        row["eval/normalised"] = str(score)
+    with metrics.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    assert main(["report", str(tmp_path), "--reps", "100"]) == 0
+    (row,) = json.loads((tmp_path / "scores.json").read_text())
+    assert row["final_normalised"] == pytest.approx(0.1)
+    assert row["last5_normalised"] == pytest.approx((0.9 + 0.5 + 0.3 + 0.2 + 0.1) / 5)
+    assert row["peak_normalised"] == pytest.approx(0.9)
+    report = (tmp_path / "report.md").read_text()
+    assert "| normalised (mean) | last 5 / peak (mean) |" in report
+    assert "| 0.100 | 0.400 / 0.900 |" in report
 
 
 def test_references_are_normalised_against_the_experts_the_runs_used() -> None:

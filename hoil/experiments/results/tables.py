@@ -139,22 +139,42 @@ def _mean_of(runs: Sequence[RunResult], key: str) -> float:
     return statistics.fmean(values) if values else math.nan
 
 
+LATE_EVALUATIONS = 5
+"""How many of a run's last evaluations :func:`late_and_peak` averages."""
+
+
+def late_and_peak(run: RunResult, key: str = "eval/normalised") -> tuple[float, float]:
+    """The mean of ``key`` over the run's last :data:`LATE_EVALUATIONS` evaluations and
+    its highest value over the run (``nan`` where never logged): the final
+    evaluation beside what the run reached and what it kept, so that a run that
+    collapsed at the end, or whose final episodes were lucky, shows."""
+    values = [row[key] for row in run.rows if not math.isnan(row.get(key, math.nan))]
+    if not values:
+        return math.nan, math.nan
+    return statistics.fmean(values[-LATE_EVALUATIONS:]), max(values)
+
+
 def cells_markdown(results: Sequence[RunResult]) -> str:
     """Per cell group: seeds, final return (mean, min - max), normalised score, the
+    last evaluations' and the peak's normalised score (:func:`late_and_peak`), the
     fidelity columns (episode length, x distance, expert-action error), queries used
     and wall minutes; all means over seeds."""
     names = ["env", "method", "budget", "demos", "seeds", "final return (mean)", "min - max",
-             "normalised (mean)", *(name for _, name, _ in FIDELITY), "stand still (runs)",
+             "normalised (mean)", f"last {LATE_EVALUATIONS} / peak (mean)",
+             *(name for _, name, _ in FIDELITY), "stand still (runs)",
              "queries used (mean)", "wall min (mean)"]  # fmt: skip
     lines = ["| " + " | ".join(names) + " |", "|" + " --- |" * len(names)]
     for (env, method, budget, demos), runs in group_by(results).items():
         returns = [r.final("eval/return_mean") for r in runs]
         fidelity = " | ".join(_number(_mean_of(runs, k), spec) for k, _, spec in FIDELITY)
         wall = _mean_of(runs, "time/wall_s") / 60
+        ends = [late_and_peak(r) for r in runs]
+        late, peak = (statistics.fmean(end[i] for end in ends) for i in (0, 1))
         lines.append(
             f"| {env} | {method} | {budget_label(budget)} | {demos} | {len(runs)} "
             f"| {statistics.fmean(returns):.1f} | {min(returns):.1f} - {max(returns):.1f} "
-            f"| {_number(_mean_of(runs, 'eval/normalised'))} | {fidelity} "
+            f"| {_number(_mean_of(runs, 'eval/normalised'))} "
+            f"| {_number(late)} / {_number(peak)} | {fidelity} "
             f"| {_standing(runs)} | {_number(_mean_of(runs, 'oracle/queries_used'), ',.0f')} "
             f"| {_number(wall, '.1f')} |"
         )
@@ -224,7 +244,8 @@ def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",
 
 def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
     """One row per run for ``scores.json``: its cell, seed and steps, the final
-    evaluation's return, normalised score and fidelity numbers, whether it stands
+    evaluation's return, normalised score and fidelity numbers, the mean normalised
+    score of its last evaluations and its peak (:func:`late_and_peak`), whether it stands
     still (:func:`~hoil.experiments.fidelity.stands_still`), the queries it used, the
     expert whose return is 1 on the normalised scale, and the hoil revision that
     trained it (``None`` where a number was not logged)."""
@@ -232,6 +253,9 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
     def final(r: RunResult, key: str) -> float | None:
         value = r.rows[-1].get(key) if r.rows else None
         return None if value is None or math.isnan(value) else float(value)
+
+    def number(value: float) -> float | None:
+        return None if math.isnan(value) else value
 
     return [
         {
@@ -243,6 +267,8 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
             "steps": int(r.rows[-1]["step"]) if r.rows else 0,
             "final_normalised": final(r, "eval/normalised"),
             "final_return": final(r, "eval/return_mean"),
+            f"last{LATE_EVALUATIONS}_normalised": number(late_and_peak(r)[0]),
+            "peak_normalised": number(late_and_peak(r)[1]),
             "length_mean": final(r, "eval/length_mean"),
             "forward_distance": final(r, "eval/forward_distance"),
             "expert_action_error": final(r, "eval/expert_action_error"),
