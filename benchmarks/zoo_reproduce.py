@@ -131,7 +131,8 @@ def main() -> None:
         f"# {split.name}: the card's {args.role} re-trained with its reproduce command",
         "",
         f"- card: `{card['reproduce']}`; the {args.role} is the checkpoint at step {step:,}",
-        f"- re-run: `{_command_of(args.rerun)}`",
+        f"- the card's run: {_commands_of(args.original)}",
+        f"- the re-run: {_commands_of(args.rerun)}",
         f"- comparison: `python benchmarks/zoo_reproduce.py {' '.join(sys.argv[1:])}`",
         f"- revisions: the card's run {_run_revisions(args.original)}, the re-run "
         f"{_run_revisions(args.rerun)}, this script {_short(revision())}",
@@ -160,14 +161,20 @@ def main() -> None:
     print(f"written: {path}")
 
 
-def _command_of(run: Path) -> str:
-    """The first recorded invocation of a zoo run (``hoil zoo train ...``), without
-    the interpreter's path."""
-    command = json.loads((run / "config.json").read_text())["segments"][0]["command"]
-    words = command.split()
-    if words and words[0].endswith("hoil"):
-        words[0] = "hoil"
-    return " ".join(words)
+def _commands_of(run: Path) -> str:
+    """A zoo run's recorded invocations that trained (``hoil zoo train ...``, each with
+    the step it started from; a re-run resumes where the card's run was resumed, since
+    a resumed run seeds its envs from the step), without the interpreter's path."""
+    trained: dict[int, str] = {}  # the last invocation from each step is the one that ran on
+    for segment in json.loads((run / "config.json").read_text())["segments"]:
+        words = segment["command"].split()
+        if words and words[0].endswith("hoil"):
+            words[0] = "hoil"
+        trained[int(segment["from_step"])] = " ".join(words)
+    reached = int(json.loads((run / "state.json").read_text())["step"])
+    return "; ".join(
+        f"from step {step:,}: `{command}`" for step, command in trained.items() if step < reached
+    )
 
 
 def _short(rev: str) -> str:
