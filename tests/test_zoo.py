@@ -277,6 +277,7 @@ def test_export_ships_files_whose_returns_re_measure(tmp_path: Path) -> None:
         again = remeasure("Swimmer", role, 2, zoo=tmp_path / "zoo")
         np.testing.assert_allclose(again, card["policies"][role]["returns"], rtol=1e-6)
     assert card["reproduce"].startswith("hoil zoo train Swimmer --steps 4096 --seed 0 && ")
+    assert card["total_steps"] == 4096 != card["recipe"]["total_steps"]
     assert json.loads((tmp_path / "zoo" / "Swimmer-v5" / "card.json").read_text()) == card
     assert card["references"]["stand_still"]["episodes"] == 2
     # the paper protocol's pi_1, measured against the card's paper-strength expert

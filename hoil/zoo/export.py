@@ -250,6 +250,7 @@ def export(
         "deterministic": expert_policy.header.deterministic,
         "recipe": config["recipe"],
         "seed": config["seed"],
+        "total_steps": config.get("total_steps"),  # the run's length; the recipe's is its default
         "run_steps": state["step"],
         "run_wall_s": state["wall_s"],
         "episodes": episodes,
