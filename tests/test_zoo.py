@@ -334,6 +334,10 @@ def test_a_new_export_takes_over_the_reference_measured_on_the_same_terms(
     card_path.write_text(json.dumps(card))
     third = export("Swimmer", [run_dir], into=zoo, episodes=2, log=_quiet)
     assert calls == [1] and "measured_on" not in third["references"]["stand_still"]
+    # into a scratch folder: the shipped card (here: the first folder's) lends it
+    monkeypatch.setattr("hoil.zoo.export.zoo_dir", lambda: zoo)
+    scratch = export("Swimmer", [run_dir], into=tmp_path / "scratch", episodes=2, log=_quiet)
+    assert calls == [1] and scratch["references"]["stand_still"]["returns"] == measured["returns"]
     # other episodes: measured again
     assert references.reusable_reference(third, {**third, "episodes": 3}) is None
     assert references.reusable_reference(None, third) is None

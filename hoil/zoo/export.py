@@ -263,7 +263,11 @@ def export(
     }
     target_dir = (into or zoo_dir()) / split.name
     target_dir.mkdir(parents=True, exist_ok=True)
-    previous = _read_card(target_dir / "card.json")
+    # the card this export replaces: the folder's own, else the shipped one (an export
+    # into a scratch folder, reviewed before it ships)
+    previous = _read_card(target_dir / "card.json") or _read_card(
+        zoo_dir() / split.name / "card.json"
+    )
     for role, c in chosen.items():
         shutil.copyfile(
             c["run"] / "candidates" / f"step_{c['step']}.npz", target_dir / f"{role}.npz"
