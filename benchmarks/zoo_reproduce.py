@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -63,7 +61,7 @@ def _weights_difference(first: Path, second: Path) -> float:
 def _run_revisions(run: Path) -> str:
     config = json.loads((run / "config.json").read_text())
     found = {s.get("versions", {}).get("hoil_revision", "unknown") for s in config["segments"]}
-    return ", ".join(sorted(r[:7] + ("+dirty" if r.endswith("+dirty") else "") for r in found))
+    return ", ".join(sorted(_short(r) for r in found))
 
 
 def main() -> None:
@@ -78,7 +76,7 @@ def main() -> None:
     torch.set_num_threads(1)
 
     from hoil.splits import AtariSplit, load_split
-    from hoil.versions import revision
+    from hoil.versions import revision, runtime
     from hoil.zoo.acting import run_episodes
     from hoil.zoo.export import ATARI_EVAL_MAX_STEPS, EXPORT_SEED
     from hoil.zoo.policy import ZooPolicy
@@ -127,6 +125,7 @@ def main() -> None:
         f"(the card's run: {original[step]['wall_s'] / 60:.1f} min); this measurement "
         f"{eval_s:.0f} s.",
     ]
+    machine = runtime()
     lines = [
         f"# {split.name}: the card's {args.role} re-trained with its reproduce command",
         "",
@@ -136,8 +135,8 @@ def main() -> None:
         f"- comparison: `python benchmarks/zoo_reproduce.py {' '.join(sys.argv[1:])}`",
         f"- revisions: the card's run {_run_revisions(args.original)}, the re-run "
         f"{_run_revisions(args.rerun)}, this script {_short(revision())}",
-        f"- machine: {platform.machine()}, {os.cpu_count()} CPUs, {platform.platform()}, "
-        f"torch {torch.__version__}, 1 torch thread",
+        f"- machine: {machine['cpu']}, {machine['cpu_count']} CPUs, torch {torch.__version__}, "
+        f"{machine['torch_threads']} torch thread(s)",
         f"- date: {time.strftime('%Y-%m-%d %H:%M')}",
         "",
         "## Verdict",

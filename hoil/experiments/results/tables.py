@@ -250,15 +250,15 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
     expert whose return is 1 on the normalised scale, and the hoil revision that
     trained it (``None`` where a number was not logged)."""
 
-    def final(r: RunResult, key: str) -> float | None:
-        value = r.rows[-1].get(key) if r.rows else None
+    def number(value: float | None) -> float | None:
         return None if value is None or math.isnan(value) else float(value)
 
-    def number(value: float) -> float | None:
-        return None if math.isnan(value) else value
+    def final(r: RunResult, key: str) -> float | None:
+        return number(r.rows[-1].get(key) if r.rows else None)
 
-    return [
-        {
+    def row(r: RunResult) -> dict[str, Any]:
+        late, peak = late_and_peak(r)
+        return {
             "env": r.config["env"],
             "method": r.config["method"],
             "budget_ratio": budget_label(float(r.config["budget_ratio"])),
@@ -267,8 +267,8 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
             "steps": int(r.rows[-1]["step"]) if r.rows else 0,
             "final_normalised": final(r, "eval/normalised"),
             "final_return": final(r, "eval/return_mean"),
-            f"last{LATE_EVALUATIONS}_normalised": number(late_and_peak(r)[0]),
-            "peak_normalised": number(late_and_peak(r)[1]),
+            f"last{LATE_EVALUATIONS}_normalised": number(late),
+            "peak_normalised": number(peak),
             "length_mean": final(r, "eval/length_mean"),
             "forward_distance": final(r, "eval/forward_distance"),
             "expert_action_error": final(r, "eval/expert_action_error"),
@@ -277,8 +277,8 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
             "expert": r.setting("data.expert") or "expert",
             "revision": r.revision,
         }
-        for r in results
-    ]
+
+    return [row(r) for r in results]
 
 
 def scores_markdown(rows: Sequence[dict[str, Any]], reps: int) -> str:
