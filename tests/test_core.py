@@ -156,6 +156,27 @@ def test_hook_cannot_exceed_the_budget() -> None:
         model.learn(32)  # revealing all 32 samples needs 32 queries; 16 are released
 
 
+@pytest.mark.parametrize(
+    ("schedule", "expected"), [("constant", [1.0, 1.0]), ("linear", [0.75, 0.5])]
+)
+def test_a_linear_learning_rate_decays_over_the_run_not_over_each_segment(
+    schedule: str, expected: list[float]
+) -> None:
+    """A run trains one ``learn`` call a segment; the linear rate's progress is the
+    run's (``schedule_steps``): after one rollout of four it is 3/4 of the start,
+    after two 1/2. SB3's own progress (each call's) would reach 0 at every call's end."""
+    demos, evolving = _counter_data()
+    ppo = PPOConfig(n_envs=2, n_steps=16, batch_size=16, n_epochs=1,
+                    learning_rate=1e-3, learning_rate_schedule=schedule)  # fmt: skip
+    model, _ = build_learner(counter_split(), PPOL(), demos, evolving, Budget(0), ppo, 0,
+                             schedule_steps=4 * 32)  # fmt: skip
+    rates = []
+    for _ in range(2):
+        model.learn(32, reset_num_timesteps=False)
+        rates.append(model.policy.optimizer.param_groups[0]["lr"] / 1e-3)
+    np.testing.assert_allclose(rates, expected)
+
+
 def test_discriminator_learns_a_separable_problem_and_weights_count() -> None:
     g = torch.Generator().manual_seed(0)
     box = spaces.Box(-1, 1, (1,))

@@ -21,6 +21,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hoil.algorithms.core import PPOConfig
@@ -121,6 +122,22 @@ def test_a_killed_and_resumed_run_keeps_sb3s_log_row_for_row(
         scalars.append({tag: [(e.step, e.value) for e in events.Scalars(tag)]
                         for tag in events.Tags()["scalars"] if tag not in WALL_TIME})  # fmt: skip
     assert scalars[0] == scalars[1] and "train/loss" in scalars[0]
+
+
+def test_a_linear_learning_rate_reaches_zero_at_the_runs_end_across_segments(
+    world: dict[str, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """TINY: 4 rollouts of 512 steps in 2 segments; the rate PPO trains with after
+    rollout k is 3e-4 * (1 - k/4), the decay of the whole run, not of each segment
+    (SB3 logs an update with the next rollout's row, so the last one, at 0, is not
+    in the log; the second, at 1/2, ends segment 0 and is logged in segment 1)."""
+    monkeypatch.setenv("HOIL_CACHE", str(world["root"] / "cache"))
+    out = world["root"] / "linear"
+    shutil.rmtree(out, ignore_errors=True)
+    assert run_cli(_args(world, out, "--set", "ppo.learning_rate_schedule=linear")) == 0
+    rates = [float(row["train/learning_rate"]) for row in _progress_rows(out)
+             if row["train/learning_rate"]]  # fmt: skip
+    np.testing.assert_allclose(rates, [3e-4 * (1 - k / 4) for k in (1, 2, 3)], atol=1e-12)
 
 
 def test_a_resume_of_a_finished_run_changes_no_file(
@@ -328,6 +345,7 @@ def test_a_run_that_dies_before_its_first_checkpoint_starts_afresh_on_the_same_c
         {"clip_range": 0.0},
         {"net_arch": (64, 0)},
         {"activation": "gelu"},
+        {"learning_rate_schedule": "cosine"},
     ],
 )
 def test_bad_ppo_settings_are_refused_before_anything_is_written(bad: dict) -> None:

@@ -34,10 +34,13 @@ from hoil.data.containers import Demonstrations, EvolvingData
 from hoil.envs import make_two_view_vec_env
 from hoil.errors import HoilError
 from hoil.oracle import Budget, OracleAccess, QueryOracle
+from hoil.schedules import LinearSchedule
 from hoil.splits import Split, load_split
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
 """The learner's hidden-layer activations, by ``PPOConfig.activation``."""
+LEARNING_RATE_SCHEDULES = ("constant", "linear")
+"""``PPOConfig.learning_rate_schedule``'s values."""
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,10 @@ class PPOConfig:
     batch_size: int = 64
     n_epochs: int = 10
     learning_rate: float = 3e-4
+    learning_rate_schedule: str = "constant"
+    """``constant``, or ``linear``: from ``learning_rate`` down to 0 at the run's last
+    step (the zoo's recipes' schedule; the decay spans the whole run, across its
+    segments and resumes)."""
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -78,8 +85,11 @@ class PPOConfig:
     def ppo_kwargs(self) -> dict[str, Any]:
         kwargs = asdict(self)
         for key in ("n_envs", "net_arch", "activation", "normalize_observations",
-                    "normalizer_from_pi1", "observation_scale"):  # fmt: skip
+                    "normalizer_from_pi1", "observation_scale",
+                    "learning_rate_schedule"):  # fmt: skip
             kwargs.pop(key)
+        if self.learning_rate_schedule == "linear":
+            kwargs["learning_rate"] = LinearSchedule(self.learning_rate)
         return kwargs
 
 
@@ -188,8 +198,18 @@ class LearnerPPO(PPO):
     ``model.save(path)`` works on a hoil learner and writes a plain PPO zip that
     ``PPO.load`` reads without hoil's objects (the hook cannot be pickled)."""
 
+    schedule_steps: int | None = None
+    """The run's env steps, over which the schedules (the learning rate's) progress;
+    ``None``: each ``learn`` call's, SB3's own. A hoil run trains in segments, one
+    ``learn`` each, so SB3 alone would restart a linear decay every segment."""
+
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), *HOOK_PARAMS]
+
+    def _update_current_progress_remaining(self, num_timesteps: int, total_timesteps: int) -> None:
+        super()._update_current_progress_remaining(
+            num_timesteps, self.schedule_steps or total_timesteps
+        )
 
 
 class _NoHook:
@@ -207,11 +227,14 @@ def build_learner(
     seed: int,
     device: str = "cpu",
     oracle: QueryOracle | None = None,
+    schedule_steps: int | None = None,
 ) -> tuple[Any, LearnerContext]:
     """PPO over the two-view env with ``method``'s hook; returns ``(model, context)``.
 
     ``oracle`` is the run's oracle (a new one of ``budget`` if ``None``); the
     caller keeps it (for checkpoints), the method gets only ``oracle.access``.
+    ``schedule_steps``: the run's env steps, the span of a ``linear`` learning rate
+    (:attr:`LearnerPPO.schedule_steps`).
     """
     from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import VecNormalize
@@ -274,6 +297,7 @@ def build_learner(
     # a silent logger until a run sets its own: without one, every learn() makes SB3
     # configure its default, an empty folder in the temp dir (hundreds, over the tests)
     model.set_logger(Logger(folder=None, output_formats=[]))
+    model.schedule_steps = schedule_steps
     context.policy = model.policy
     seed_from_pi1 = ppo.normalizer_from_pi1 and ppo.observation_scale is None
     if norm_obs and seed_from_pi1 and not method.uses_true_reward:

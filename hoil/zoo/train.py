@@ -35,6 +35,7 @@ from torch import nn
 
 from hoil.errors import HoilError
 from hoil.io import atomic_write_text
+from hoil.schedules import LinearSchedule  # also the name older checkpoints pickled
 from hoil.splits import AtariSplit, load_split
 from hoil.versions import versions
 from hoil.zoo.acting import evaluate, make_acting_env
@@ -43,16 +44,6 @@ from hoil.zoo.recipes import PRECISIONS, Recipe, recipe_for
 
 EVAL_SEED = 1_000_000
 """Evaluation episodes start from seeds EVAL_SEED + i: disjoint from training's."""
-
-
-class LinearSchedule:
-    """``initial * progress_remaining``: SB3's learning-rate schedule, picklable."""
-
-    def __init__(self, initial: float) -> None:
-        self.initial = initial
-
-    def __call__(self, progress_remaining: float) -> float:
-        return self.initial * progress_remaining
 
 
 @dataclass(frozen=True)

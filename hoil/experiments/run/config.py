@@ -10,7 +10,7 @@ from typing import Any
 
 import torch
 
-from hoil.algorithms.core import ACTIVATIONS, PPOConfig
+from hoil.algorithms.core import ACTIVATIONS, LEARNING_RATE_SCHEDULES, PPOConfig
 from hoil.algorithms.registry import make_method, validate_method_options
 from hoil.config import build_config
 from hoil.errors import HoilError
@@ -229,6 +229,8 @@ def check_ppo_config(ppo: PPOConfig) -> None:
         refuse("net_arch", "a list of positive layer widths")
     if ppo.activation not in ACTIVATIONS:
         refuse("activation", f"one of {', '.join(ACTIVATIONS)}")
+    if ppo.learning_rate_schedule not in LEARNING_RATE_SCHEDULES:
+        refuse("learning_rate_schedule", f"one of {', '.join(LEARNING_RATE_SCHEDULES)}")
     for name in ("normalize_observations", "normalizer_from_pi1"):
         if not isinstance(getattr(ppo, name), bool):
             refuse(name, "true or false")

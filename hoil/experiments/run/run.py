@@ -182,6 +182,9 @@ class Run:
         # The run owns the oracle (its checkpoint is the run's); the method sees
         # only its query access (context.oracle).
         self.oracle = QueryOracle(c.budget)
+        self.rollout = c.ppo.n_steps * c.ppo.n_envs
+        self.segment = -(-c.schedule.segment_steps // self.rollout) * self.rollout
+        self.n_segments = -(-c.schedule.steps // self.segment)
         self.model, self.context = build_learner(
             self.split,
             self.method,
@@ -192,10 +195,8 @@ class Run:
             c.seed,
             c.device,
             oracle=self.oracle,
+            schedule_steps=self.n_segments * self.segment,
         )
-        self.rollout = c.ppo.n_steps * c.ppo.n_envs
-        self.segment = -(-c.schedule.segment_steps // self.rollout) * self.rollout
-        self.n_segments = -(-c.schedule.steps // self.segment)
         rounding = self.schedule_rounding()
         if rounding and not self.method.offline:
             self.log(f"note: {rounding}")
