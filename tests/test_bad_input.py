@@ -419,6 +419,7 @@ def test_a_refused_train_command_leaves_the_thread_count_alone(capsys: pytest.Ca
     [
         ({"reward": {"form": "survival"}}, "form must be one of absorbing-logit, paper"),
         ({"reward": {"clip": 0}}, "clip must be a finite number > 0"),
+        ({"reward": {"termination_memory": 1.0}}, "termination_memory must be a number in"),
         ({"reward": "paper"}, "reward is a group of options"),
         ({"d2_warm_start_steps": -1}, "d2_warm_start_steps must be an integer >= 0"),
         ({"discriminator": {"steps_per_update": 0}}, "steps_per_update must be an integer >= 1"),

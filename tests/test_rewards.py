@@ -79,6 +79,35 @@ def test_the_absorbing_logit_is_the_optimal_discriminator_of_the_point() -> None
     assert terminal_weight(starts, np.array([True, True, False]), low) == 0.0
 
 
+def test_a_termination_memory_pools_the_learners_rate_over_rollouts() -> None:
+    """``reward.termination_memory``: rollouts of 2,048 samples with 2 and then 7
+    terminations (ChopperCommand's range). Alone, the second rollout's rate flips the
+    logit's sign against pi_1's rate of 1/500; pooled with decay 0.5 it is
+    (0.5 * 2 + 7) / (0.5 * 2048 + 2048). The pool survives a checkpoint, and a
+    checkpoint of before the pool resumes with its last rate."""
+    pi1 = AbsorbingState(4.0, 2000.0)  # 1/500
+    two, seven = np.arange(2048) % 1024 == 0, np.arange(2048) % 293 == 0
+    assert two.sum() == 2 and seven.sum() == 7
+    alone = AbsorbingState(4.0, 2000.0, memory=0.0)
+    pooled = AbsorbingState(4.0, 2000.0, memory=0.5)
+    for state in (alone, pooled):
+        state.observe(two)
+    assert alone.logit > 0 and pooled.logit == pytest.approx(alone.logit)
+    for state in (alone, pooled):
+        state.observe(seven)
+    assert alone.negative_rate == pytest.approx(7 / 2048)
+    assert pooled.negative_rate == pytest.approx(8 / 3072)
+    assert alone.logit < pooled.logit < 0
+    resumed = AbsorbingState(4.0, 2000.0, memory=0.5)
+    resumed.load_state_dict(pooled.state_dict())
+    resumed.observe(two)
+    pooled.observe(two)
+    assert resumed.negative_rate == pooled.negative_rate
+    older = AbsorbingState(4.0, 2000.0)
+    older.load_state_dict({"negative_rate": 7 / 2048})
+    assert older.logit == alone.logit and pi1.negative_rate == 0.0
+
+
 def test_the_rollout_marks_terminations_but_not_time_limits() -> None:
     """HiddenRewardVecEnv tells a fall (done, not truncated) from a time limit."""
     from hoil.algorithms.rollout import HiddenRewardVecEnv

@@ -315,7 +315,8 @@ class Adversarial(Method):
         )  # fmt: skip
         weights = self._positive_weights.numpy()
         terminal = terminal_weight(data.episode_starts, data.terminated, weights)
-        return AbsorbingState(terminal, float(weights.sum()))
+        return AbsorbingState(terminal, float(weights.sum()),
+                              memory=self.config.reward.termination_memory)  # fmt: skip
 
     def _warm_start_g2(self, context: LearnerContext) -> RejectionModel:
         """g2 on pi_1's ``(o_L, a)``, targets and labels from D_w1 and g1 on their O_E."""

@@ -124,7 +124,9 @@ class PairedViewMethod(Method):
         # the expert logit's positives are the demonstrations: their absorbing rate
         ones = np.ones(len(demos))
         self.absorbing = AbsorbingState(
-            terminal_weight(demos.episode_starts, demos.terminated, ones), float(len(demos))
+            terminal_weight(demos.episode_starts, demos.terminated, ones),
+            float(len(demos)),
+            memory=self.config.reward.termination_memory,
         )
         self.build(context)
         steps = (

@@ -50,11 +50,21 @@ class RewardConfig:
     itself) or ``paper`` (``-log(1 - D)`` in [0, 1], no absorbing state)."""
     clip: float = 10.0
     """``absorbing-logit``: the logit's clip (the reward is logit / clip, in [-1, 1])."""
+    termination_memory: float = 0.0
+    """``absorbing-logit``: how much of the earlier rollouts the learner's termination
+    rate keeps, per rollout (terminations and samples are pooled with this decay; 0:
+    the rollout's own, 0.9: about the last 10 rollouts'). Where a rollout holds a few
+    terminations (Atari: 2-7 game overs in 2,048 samples) the rollout's own rate swings
+    the absorbing logit's sign from one rollout to the next, and the terminal
+    transition's reward, ``gamma / (1 - gamma)`` times it, outweighs all the others."""
 
     def __post_init__(self) -> None:
         check_option_ranges(self, positive=("clip",))
         if self.form not in REWARD_FORMS:
             raise OptionError(f"form must be one of {', '.join(REWARD_FORMS)}, got {self.form!r}")
+        memory = self.termination_memory
+        if not isinstance(memory, int | float) or isinstance(memory, bool) or not 0 <= memory < 1:
+            raise OptionError(f"termination_memory must be a number in [0, 1), got {memory!r}")
 
 
 def learned_reward(
@@ -107,19 +117,33 @@ class AbsorbingState:
         positive_terminal_weight: the positives' absorbing weight (:func:`terminal_weight`).
         positive_weight: the positives' total weight (their absorbing rate's denominator).
         smoothing: added to both rates (no side ever terminated: logit 0).
+        memory: the decay per rollout with which the learner's terminations and samples
+            are pooled (:attr:`RewardConfig.termination_memory`; 0: the last rollout's).
     """
 
     def __init__(
-        self, positive_terminal_weight: float, positive_weight: float, smoothing: float = 1e-4
+        self,
+        positive_terminal_weight: float,
+        positive_weight: float,
+        smoothing: float = 1e-4,
+        memory: float = 0.0,
     ) -> None:
         self.positive_rate = positive_terminal_weight / max(positive_weight, 1e-12)
-        self.negative_rate = 0.0
         self.smoothing = smoothing
+        self.memory = memory
+        self.terminations = 0.0
+        self.samples = 0.0
 
     def observe(self, terminated: np.ndarray | None) -> None:
-        """The negatives' rate: the learner's terminations per sample in a rollout."""
+        """The negatives' rate: the learner's terminations per sample, of the rollout
+        ``terminated`` ``(n,)`` bool, pooled with the earlier ones' by :attr:`memory`."""
         if terminated is not None and len(terminated):
-            self.negative_rate = float(np.mean(terminated))
+            self.terminations = self.memory * self.terminations + float(np.sum(terminated))
+            self.samples = self.memory * self.samples + float(len(terminated))
+
+    @property
+    def negative_rate(self) -> float:
+        return self.terminations / self.samples if self.samples else 0.0
 
     @property
     def logit(self) -> float:
@@ -127,7 +151,10 @@ class AbsorbingState:
         return float(np.log((self.positive_rate + eps) / (self.negative_rate + eps)))
 
     def state_dict(self) -> dict[str, float]:
-        return {"negative_rate": self.negative_rate}
+        return {"terminations": self.terminations, "samples": self.samples}
 
     def load_state_dict(self, state: dict[str, float]) -> None:
-        self.negative_rate = float(state["negative_rate"])
+        if "samples" in state:
+            self.terminations, self.samples = float(state["terminations"]), float(state["samples"])
+        else:  # a checkpoint of before the pooling: the last rollout's rate alone
+            self.terminations, self.samples = float(state["negative_rate"]), 1.0
