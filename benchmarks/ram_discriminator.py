@@ -1,14 +1,17 @@
 """Why a learner-view discriminator on Atari RAM saturates, and what keeps its signal.
 
     python benchmarks/ram_discriminator.py --game Qbert [--episodes 6] [--steps 1000]
+        [--penalties 10,0]
 
 Records the RAM of three policies on the game: the zoo's pi_1, its expert and a
 uniform random policy (``--episodes`` each, from fixed seeds). Then it trains
 D_w2's own trainer (:class:`DiscriminatorTrainer`, D_w2's hidden sizes) on pi_1's
 (RAM, action) pairs (label 1) against another policy's (label 0), with 80% of each
 side for training, and reports D on the held-out 20%: its mean on both sides, its
-median on the other side and the share there below 0.01 (saturated). Each
-discriminator setting is trained under the two input normalisations a run can use:
+median on the other side, the share there below 0.01 (saturated), and the gap
+between the two sides' mean logits (the learned reward's signal: the absorbing
+reward is the logit / 10). Each gradient-penalty weight of ``--penalties`` (D_w2's
+default is 10) is trained under the two input normalisations a run can use:
 
 - VecNormalize's statistics seeded from pi_1's data (``ppo.normalizer_from_pi1``),
   clipped at +-10 as VecNormalize clips;
@@ -27,6 +30,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -73,7 +77,8 @@ def held_out_d(
     action_space,
     seed: int = 0,
 ) -> tuple[float, float, float, float]:
-    """(mean D on pi_1, mean D on ``other``, median D on ``other``, share below 0.01)."""
+    """(mean D on pi_1, mean D on ``other``, median D on ``other``, share below 0.01,
+    mean logit on pi_1 minus mean logit on ``other``), all on the held-out 20%."""
     rng = np.random.default_rng(seed)
 
     def halves(key: str) -> tuple[Samples, Samples]:
@@ -95,8 +100,10 @@ def held_out_d(
     with torch.no_grad():
         on_pi1 = trainer.prob(pos_test.obs, pos_test.actions).numpy()
         on_other = trainer.prob(neg_test.obs, neg_test.actions).numpy()
+        gap = (trainer.logits(pos_test.obs, pos_test.actions).mean()
+               - trainer.logits(neg_test.obs, neg_test.actions).mean())  # fmt: skip
     return (float(on_pi1.mean()), float(on_other.mean()), float(np.median(on_other)),
-            float((on_other < 0.01).mean()))  # fmt: skip
+            float((on_other < 0.01).mean()), float(gap))  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -104,6 +111,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--game", default="Qbert")
     parser.add_argument("--episodes", type=int, default=6)
     parser.add_argument("--steps", type=int, default=1000, help="minibatches of training")
+    parser.add_argument(
+        "--penalties", default="10,0", help="D_w2's gradient-penalty weights, comma-separated"
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     started = time.strftime("%Y-%m-%d %H:%M")
@@ -128,9 +138,10 @@ def main(argv: list[str] | None = None) -> int:
 
     d2 = AdversarialConfig().discriminator  # D_w2's defaults (gradient penalty 10)
     settings = {
-        f"D_w2's defaults (gradient penalty {d2.gradient_penalty:g})": d2,
-        "no gradient penalty": DiscriminatorConfig(hidden=d2.hidden, gradient_penalty=0.0),
-    }
+        (f"gradient penalty {weight:g}" + (" (D_w2's default)" if weight == d2.gradient_penalty
+                                          else "")): replace(d2, gradient_penalty=weight)
+        for weight in (float(w) for w in args.penalties.split(","))
+    }  # fmt: skip
     lines = [
         f"# ram-discriminator-{split.name}",
         "",
@@ -150,17 +161,18 @@ def main(argv: list[str] | None = None) -> int:
                      "under pi_1's statistics")  # fmt: skip
     lines += ["", f"Held-out D after {args.steps} minibatches, pi_1 = 1:", "",
               "| pi_1 against | input | discriminator | D on pi_1 | D on the other | "
-              "median on the other | share below 0.01 |",
-              "| --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+              "median on the other | share below 0.01 | logit gap |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
     for other in ("expert", "random"):
         for input_name, normalise in (("pi_1's statistics", pi1_statistics),
                                       ("fixed 1/255", fixed_scale)):  # fmt: skip
             for name, config in settings.items():
-                d_pi1, d_other, median, saturated = held_out_d(
+                d_pi1, d_other, median, saturated, gap = held_out_d(
                     data, other, normalise, config, args.steps, space
                 )
                 lines.append(f"| {other} | {input_name} | {name} | {d_pi1:.3f} | "
-                             f"{d_other:.3f} | {median:.4f} | {saturated:.2f} |")  # fmt: skip
+                             f"{d_other:.3f} | {median:.4f} | {saturated:.2f} | "
+                             f"{gap:.2f} |")  # fmt: skip
                 print(lines[-1], flush=True)
     out = Path(__file__).parent / "results" / f"ram-discriminator-{split.name}.md"
     atomic_write_text(out, "\n".join(lines) + "\n")
