@@ -335,6 +335,23 @@ def test_export_ships_files_whose_returns_re_measure(tmp_path: Path) -> None:
     low, paper = policies["random"]["return_mean"], policies["paper"]["return_mean"]
     assert entry["normalised_to_paper"] == round((entry["return_mean"] - low) / (paper - low), 4)
 
+    # A new export keeps it (its run is not the export's), measured again on its scale,
+    # where it lies inside the pi_1 range of the new paper-strength expert (the range
+    # is widened here: the tiny run's roles are not 20-50% of one another) ...
+    def export_with_range(low: float, high: float) -> dict:
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr("hoil.zoo.export.PI1_RANGE", (low, high))
+            return export("Swimmer", [run_dir], into=tmp_path / "zoo", episodes=2,
+                          log=lambda _: None)  # fmt: skip
+
+    kept = export_with_range(-1e9, 1e9)["policies"]["paper-pi1"]
+    assert kept["returns"] == entry["returns"] and kept["step"] == entry["step"]
+    assert kept["carried_from_card_of"] == card["date"]
+    assert (tmp_path / "zoo" / "Swimmer-v5" / "paper-pi1.npz").is_file()
+    # ... and leaves it out, file and all, where it falls outside
+    assert "paper-pi1" not in export_with_range(1e8, 1e9)["policies"]
+    assert not (tmp_path / "zoo" / "Swimmer-v5" / "paper-pi1.npz").exists()
+
 
 def test_a_new_export_takes_over_the_reference_measured_on_the_same_terms(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch

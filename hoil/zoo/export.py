@@ -265,13 +265,19 @@ def export(
     target_dir.mkdir(parents=True, exist_ok=True)
     # the card this export replaces: the folder's own, else the shipped one (an export
     # into a scratch folder, reviewed before it ships)
-    previous = _read_card(target_dir / "card.json") or _read_card(
-        zoo_dir() / split.name / "card.json"
-    )
+    source = target_dir if (target_dir / "card.json").is_file() else zoo_dir() / split.name
+    previous = _read_card(source / "card.json")
+    carried = _carried_paper_pi1(split, previous, source, policies, acts_on, episodes, log)
     for role, c in chosen.items():
         shutil.copyfile(
             c["run"] / "candidates" / f"step_{c['step']}.npz", target_dir / f"{role}.npz"
         )
+    if carried is not None:
+        if source != target_dir:
+            shutil.copyfile(source / f"{PAPER_PI1}.npz", target_dir / f"{PAPER_PI1}.npz")
+        policies[PAPER_PI1] = carried
+    elif (target_dir / f"{PAPER_PI1}.npz").is_file():
+        (target_dir / f"{PAPER_PI1}.npz").unlink()  # the card no longer lists it
     atomic_write_text(target_dir / "card.json", json.dumps(card, indent=2) + "\n")
     log(f"{split.name}: the stand-still reference")
     card = add_references(split, into, previous)
@@ -280,6 +286,47 @@ def export(
         f"({policies['pi1']['normalised']:.2f}), random {r_random:.1f} -> {target_dir}"
     )
     return card
+
+
+def _carried_paper_pi1(
+    split: Any,
+    previous: dict[str, Any] | None,
+    source: Path,
+    policies: dict[str, Any],
+    acts_on: str,
+    episodes: int,
+    log: Any,
+) -> dict[str, Any] | None:
+    """The replaced card's paper-pi1, for the new card: it comes from a run of its own
+    (``export-paper-pi1``) that this export does not see, so it is kept, measured
+    again on the new card's episodes and normalised on its scale; ``None`` where the
+    old card had none, the new one has no paper-strength expert, or it falls outside
+    0.2-0.5 of the new one (said in a line: ``export-paper-pi1`` makes another)."""
+    entry = ((previous or {}).get("policies") or {}).get(PAPER_PI1)
+    path = source / f"{PAPER_PI1}.npz"
+    if entry is None or "paper" not in policies or not path.is_file():
+        return None
+    measured = _measure(ZooPolicy.load(path).act, split, acts_on, episodes)
+    r_random = policies["random"]["return_mean"]
+    to_paper = _normalised(measured["return_mean"], r_random, policies["paper"]["return_mean"])
+    if not PI1_RANGE[0] <= to_paper <= PI1_RANGE[1]:
+        log(f"{split.name}: the replaced card's paper-pi1 ({measured['return_mean']:.1f}) is "
+            f"{to_paper:.2f} of the new paper-strength expert, outside {PI1_RANGE}: left out "
+            "(hoil zoo export-paper-pi1 makes another)")  # fmt: skip
+        return None
+    own = ("file", "step", "train_wall_s", "checkpoint_eval_mean", "candidates_measured",
+           "reproduce")  # fmt: skip
+    kept = {key: entry[key] for key in own if key in entry}
+    log(f"{split.name}: the replaced card's paper-pi1 kept ({measured['return_mean']:.1f}, "
+        f"{to_paper:.2f} of the paper-strength expert)")  # fmt: skip
+    return {
+        **kept,
+        **measured,
+        "normalised": round(_normalised(measured["return_mean"], r_random,
+                                        policies["expert"]["return_mean"]), 4),
+        "normalised_to_paper": round(to_paper, 4),
+        "carried_from_card_of": (previous or {}).get("date"),
+    }  # fmt: skip
 
 
 def role_actor(split: Any, folder: Path, role: str) -> tuple[Any, str]:
