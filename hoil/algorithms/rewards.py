@@ -54,7 +54,7 @@ class RewardConfig:
     """``absorbing-logit``: how much of the earlier rollouts the learner's termination
     rate keeps, per rollout (terminations and samples are pooled with this decay; 0:
     the rollout's own, 0.9: about the last 10 rollouts'). Where a rollout holds a few
-    terminations (Atari: 2-7 game overs in 2,048 samples) the rollout's own rate swings
+    terminations (Atari: 0-7 game overs in 2,048 samples) the rollout's own rate swings
     the absorbing logit's sign from one rollout to the next, and the terminal
     transition's reward, ``gamma / (1 - gamma)`` times it, outweighs all the others."""
 
