@@ -265,8 +265,12 @@ def export(
     target_dir.mkdir(parents=True, exist_ok=True)
     # the card this export replaces: the folder's own, else the shipped one (an export
     # into a scratch folder, reviewed before it ships)
-    source = target_dir if (target_dir / "card.json").is_file() else zoo_dir() / split.name
-    previous = _read_card(source / "card.json")
+    source, previous = target_dir, None
+    for folder in (target_dir, zoo_dir() / split.name):
+        previous = _read_card(folder / "card.json")
+        if previous is not None:
+            source = folder
+            break
     carried = _carried_paper_pi1(split, previous, source, policies, acts_on, episodes, log)
     for role, c in chosen.items():
         shutil.copyfile(

@@ -195,7 +195,7 @@ class Run:
             c.seed,
             c.device,
             oracle=self.oracle,
-            schedule_steps=self.n_segments * self.segment,
+            schedule_steps=self.trained_steps or None,
         )
         rounding = self.schedule_rounding()
         if rounding and not self.method.offline:
