@@ -44,7 +44,8 @@ def test_kill_9_and_resume_ends_with_the_same_numbers(tmp_path: Path, policy: st
     proc.wait()
     assert state.exists() and not (killed / "policy.zip").exists()
     assert main([*args, "--out", str(killed)]) == 1  # refuses without --resume
-    assert main([*args, "--out", str(killed), "--resume"]) == 0
+    assert main(["train", "--out", str(killed), "--resume", "--seed", "5"]) == 1  # not its seed
+    assert main(["train", "--out", str(killed), "--resume"]) == 0  # its own config.json
     assert metric_rows_without_wall_time(killed) == metric_rows_without_wall_time(
         tmp_path / "whole"
     )

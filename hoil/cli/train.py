@@ -77,7 +77,12 @@ def register(commands: argparse._SubParsersAction) -> None:
                        help="(default: cpu)")  # fmt: skip
     train.add_argument("--out", type=Path, help="run folder (default: the cache's runs/)")
     add_cache_flag(train)
-    train.add_argument("--resume", action="store_true", help="continue the run in --out")
+    train.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out, with its own config.json unless --config is "
+        "given (flags that differ from it are refused)",
+    )
     train.add_argument(
         "--progress",
         action=argparse.BooleanOptionalAction,
@@ -89,8 +94,9 @@ def register(commands: argparse._SubParsersAction) -> None:
 
 def resolved_config(args: argparse.Namespace) -> Any:
     """The run config of ``hoil train``'s arguments, each layer over the one before:
-    RunConfig's defaults, the protocol, the ``--config`` file, the flags, ``--set``
-    (every key checked against RunConfig)."""
+    RunConfig's defaults, the protocol, the ``--config`` file (with ``--resume`` and no
+    ``--config``, the run folder's own config.json, so that ``--out DIR --resume`` alone
+    continues a run), the flags, ``--set`` (every key checked against RunConfig)."""
     from hoil.config import read_table_file
     from hoil.experiments.run import RunConfig
     from hoil.experiments.run.protocols import protocol_settings
@@ -113,17 +119,21 @@ def resolved_config(args: argparse.Namespace) -> Any:
         del chosen["method_options"]
     settings = parse_assignments(args.set, "--set")
     from_file: dict[str, Any] = {}
-    if args.config is not None:
-        from_file = read_table_file(args.config, "run config")
+    source = args.config
+    if source is None and args.resume and args.out is not None:
+        own = Path(args.out) / "config.json"
+        source = own if own.is_file() else None  # the run's own settings, under the flags
+    if source is not None:
+        from_file = read_table_file(source, "run config")
         if isinstance(from_file.get("config"), dict) and "versions" in from_file:
             from_file = from_file["config"]  # a run's config.json: its resolved config
     # the protocol depends on the method and env, which the file or the flags may set
-    above = RunConfig().overridden(from_file, str(args.config)).overridden(chosen, "flags")
+    above = RunConfig().overridden(from_file, str(source)).overridden(chosen, "flags")
     above = above.overridden(settings)
     config = RunConfig().overridden(
         protocol_settings(args.protocol, above.method, above.env), "--protocol"
     )
-    config = config.overridden(from_file, str(args.config)).overridden(chosen, "flags")
+    config = config.overridden(from_file, str(source)).overridden(chosen, "flags")
     return config.overridden(settings)
 
 
