@@ -16,7 +16,7 @@ from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.ppo_l import PPOL
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.data.containers import Demonstrations, EvolvingData
-from hoil.errors import BudgetExceededError, HoilError
+from hoil.errors import BudgetExceededError, HoilError, OptionError
 from hoil.oracle import Budget
 from hoil.testing import PointTargetEnv, counter_split, random_zoo_policy
 
@@ -242,6 +242,48 @@ def test_input_noise_keeps_a_separable_discriminator_from_saturating() -> None:
         assert (d_pos > 0.5).float().mean() > 0.9 and (d_neg < 0.5).float().mean() > 0.9
         confidence[noise] = float(torch.cat([d_pos, 1 - d_neg]).median())
     assert confidence[3.0] < 0.9 < 0.99 < confidence[0.0]  # measured: 0.878 and 0.999
+
+
+def test_standardized_inputs_give_a_penalised_discriminator_its_signal_at_byte_scale() -> None:
+    """RAM / 255: two sides 4 std apart, but only 4/255 apart in input units. Under a
+    gradient penalty of 10 the logit barely moves across that distance; standardised
+    by the positives' statistics (set at the first update, kept in the state_dict)
+    the same penalised D separates them."""
+    gaps = {}
+    for standardize in (False, True):
+        config = DiscriminatorConfig(
+            epochs=30,
+            batch_size=64,
+            gradient_penalty=10.0,
+            learning_rate=1e-3,
+            standardize_inputs=standardize,
+        )
+        trainer, pos, neg = _separable(config)
+        pos = Samples(pos.obs / 255, pos.actions, pos.weights)
+        neg = Samples(neg.obs / 255, neg.actions, neg.weights)
+        trainer.fit(pos, neg)
+        gaps[standardize] = float(trainer.logits(pos.obs, pos.actions).mean()
+                                  - trainer.logits(neg.obs, neg.actions).mean())  # fmt: skip
+    assert gaps[True] > 2.0 > 0.1 > abs(gaps[False])  # measured: 2.70 and -0.002
+    net = trainer.net
+    z = net.standardize(pos.obs)
+    torch.testing.assert_close(z.mean(0), torch.zeros(2), atol=1e-4, rtol=0)
+    torch.testing.assert_close(z.std(0, correction=0), torch.ones(2), atol=1e-3, rtol=0)
+    far = net.standardize(torch.tensor([[1.0, -1.0]]))  # some 250 std away: clipped
+    assert far.tolist() == [[net.STANDARDIZED_CLIP, -net.STANDARDIZED_CLIP]]
+    fresh = DiscriminatorTrainer(ObsActDiscriminator(2, spaces.Box(-1, 1, (1,)), (32, 32)),
+                                 trainer.config, torch.Generator())  # fmt: skip
+    fresh.net.load_state_dict(net.state_dict())  # a resumed run: statistics and all
+    torch.testing.assert_close(fresh.logits(neg.obs, neg.actions),
+                               trainer.logits(neg.obs, neg.actions))  # fmt: skip
+    plain, _, _ = _separable(DiscriminatorConfig())
+    assert "obs_mean" not in plain.net.state_dict()  # off: the checkpoints of before load
+    with pytest.raises(OptionError, match="flat views"):
+        DiscriminatorTrainer(
+            ObsActDiscriminator((4, 84, 84), spaces.Discrete(3)),
+            DiscriminatorConfig(standardize_inputs=True),
+            torch.Generator(),
+        )
 
 
 def test_steps_per_update_and_the_learning_rate_decay() -> None:

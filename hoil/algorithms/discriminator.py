@@ -60,10 +60,19 @@ class DiscriminatorConfig:
     input_noise: float = 0.0
     """Standard deviation of Gaussian noise added to both sides' observations in
     every training minibatch (instance noise, Sonderby et al. 2017): in units of
-    their std for the normalised learner views (MuJoCo, RAM), of raw pixel values
+    the network's input, so of their std for the normalised MuJoCo views and for
+    ``standardize_inputs``, of bytes / 255 for RAM without it, of raw pixel values
     (0-255) for frames. Two sides that a network could tell apart perfectly (RAM
     bytes that only one side ever sets) then overlap, and D keeps a signal instead
     of saturating at 0 and 1. 0: none."""
+    standardize_inputs: bool = False
+    """Standardise each observation feature by the mean and standard deviation of
+    the first update's positives (for D_w2: pi_1's samples, in its warm start), then
+    clip to +-10, so that the gradient penalty and the input noise act in units of
+    pi_1's spread. The MuJoCo learner views already come so (VecNormalize seeded
+    from pi_1); RAM comes as bytes / 255, where a penalty of 10 holds D_w2's logit
+    gap between pi_1 and a random policy to 0.76 (3.93 standardised:
+    ``benchmarks/results/ram-discriminator-ChopperCommand-v5.md``). Flat views only."""
 
     def __post_init__(self) -> None:
         check_option_ranges(
@@ -89,6 +98,8 @@ class DiscriminatorTrainer:
     ) -> None:
         self.net = net
         self.config = config
+        if config.standardize_inputs:
+            net.add_input_standardization()  # before the optimiser: buffers, not parameters
         self.optimizer = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
         self.generator = generator
 
@@ -124,10 +135,12 @@ class DiscriminatorTrainer:
         self, obs_a: torch.Tensor, act_a: torch.Tensor, obs_b: torch.Tensor, act_b: torch.Tensor
     ) -> torch.Tensor:
         """``E[(||grad_x l(x)|| - 1)^2]`` at random points between paired samples, in
-        the network's input space (observations and encoded actions)."""
+        the network's input space (standardised observations, where it standardises,
+        and encoded actions)."""
         n = min(len(obs_a), len(obs_b))
         mix = torch.rand((n, 1), generator=self.generator)
-        obs = (mix * obs_a[:n].float() + (1 - mix) * obs_b[:n].float()).requires_grad_(True)
+        mix_obs = mix.reshape(n, *([1] * (obs_a.dim() - 1)))
+        obs = (mix_obs * obs_a[:n].float() + (1 - mix_obs) * obs_b[:n].float()).requires_grad_(True)
         acts_a, acts_b = self.net.encode_actions(act_a[:n]), self.net.encode_actions(act_b[:n])
         acts = (mix * acts_a + (1 - mix) * acts_b).requires_grad_(True)
         logits = self.net.forward_encoded(obs, acts)
@@ -145,11 +158,15 @@ class DiscriminatorTrainer:
         self.net.train()
         losses = []
         steps = self.config.steps_per_update if steps is None else steps
+        net = self.net
+        if net.standardizes and not bool(net.statistics_set):
+            net.set_input_statistics(positives.obs)
         for neg in self._negative_batches(len(negatives), steps):
             pos = torch.randint(len(positives), (len(neg),), generator=self.generator)
-            obs_pos, obs_neg = self._noisy(positives.obs[pos]), self._noisy(negatives.obs[neg])
-            logits_pos = self.net(obs_pos, positives.actions[pos])
-            logits_neg = self.net(obs_neg, negatives.actions[neg])
+            obs_pos = self._noisy(net.standardize(positives.obs[pos]))
+            obs_neg = self._noisy(net.standardize(negatives.obs[neg]))
+            logits_pos = net.forward_encoded(obs_pos, net.encode_actions(positives.actions[pos]))
+            logits_neg = net.forward_encoded(obs_neg, net.encode_actions(negatives.actions[neg]))
             w_pos = positives.weights[pos] / positives.weights[pos].mean().clamp_min(1e-8)
             loss = (
                 nn.functional.binary_cross_entropy_with_logits(

@@ -13,6 +13,8 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
+from hoil.errors import OptionError
+
 
 def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.Tanh) -> nn.Sequential:
     """Linear layers ``sizes[0] -> ... -> sizes[-1]`` with ``activation`` between them."""
@@ -87,6 +89,7 @@ class ObsActDiscriminator(nn.Module):
     ) -> None:
         super().__init__()
         shape = (obs_shape,) if isinstance(obs_shape, int) else tuple(obs_shape)
+        self.obs_shape = shape
         self.discrete = isinstance(action_space, spaces.Discrete)
         self.n_action = action_features(action_space)
         if not self.discrete:
@@ -97,6 +100,42 @@ class ObsActDiscriminator(nn.Module):
         n_obs = self.encoder.features if is_image(shape) else int(torch.tensor(shape).prod())
         self.net = mlp([n_obs + self.n_action, *hidden, 1])
 
+    STANDARDIZED_CLIP = 10.0
+    """Standardised inputs are clipped to this many standard deviations (as
+    VecNormalize clips the policy's)."""
+
+    def add_input_standardization(self) -> None:
+        """Make room for per-feature input statistics (flat observations only):
+        :meth:`standardize` is the identity until :meth:`set_input_statistics`. They are
+        buffers, so the net's ``state_dict`` (a checkpoint) keeps them."""
+        if is_image(self.obs_shape):
+            raise OptionError("standardize_inputs applies to flat views, not to frames")
+        n = int(torch.tensor(self.obs_shape).prod())
+        self.register_buffer("obs_mean", torch.zeros(n))
+        self.register_buffer("obs_std", torch.ones(n))
+        self.register_buffer("statistics_set", torch.zeros((), dtype=torch.bool))
+
+    def set_input_statistics(self, obs: torch.Tensor) -> None:
+        """Per-feature mean and standard deviation of ``obs`` ``(n, *obs_shape)``, from
+        now on subtracted and divided by (``sqrt(var + 1e-8)``, as VecNormalize's)."""
+        flat = obs.reshape(len(obs), -1).double()
+        self.obs_mean.copy_(flat.mean(0).float())
+        self.obs_std.copy_(torch.sqrt(flat.var(0, correction=0) + 1e-8).float())
+        self.statistics_set.fill_(True)
+
+    @property
+    def standardizes(self) -> bool:
+        """Whether inputs are standardised (statistics made room for, not yet set or set)."""
+        return hasattr(self, "obs_mean")
+
+    def standardize(self, obs: torch.Tensor) -> torch.Tensor:
+        """``obs`` in the network's input space: ``clip((obs - mean) / std, +-10)`` per
+        feature, flattened to ``(B, obs_dim)``, where statistics are set; else ``obs``."""
+        if not self.standardizes or not bool(self.statistics_set):
+            return obs
+        z = (obs.reshape(len(obs), -1).float() - self.obs_mean) / self.obs_std
+        return z.clamp(-self.STANDARDIZED_CLIP, self.STANDARDIZED_CLIP)
+
     def encode_actions(self, actions: torch.Tensor) -> torch.Tensor:
         if self.discrete:
             return nn.functional.one_hot(actions.reshape(-1).long(), self.n_action).float()
@@ -105,11 +144,12 @@ class ObsActDiscriminator(nn.Module):
 
     def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Logits, shape ``(B,)``."""
-        return self.forward_encoded(obs, self.encode_actions(actions))
+        return self.forward_encoded(self.standardize(obs), self.encode_actions(actions))
 
     def forward_encoded(self, obs: torch.Tensor, encoded_actions: torch.Tensor) -> torch.Tensor:
-        """Logits of observations and already encoded actions (one-hot or clipped),
-        shape ``(B,)``: the gradient penalty differentiates through both."""
+        """Logits of observations in the input space (:meth:`standardize`d, where the
+        net standardises) and already encoded actions (one-hot or clipped), shape
+        ``(B,)``: the gradient penalty differentiates through both."""
         x = torch.cat([self.encoder(obs).float(), encoded_actions], dim=1)
         return self.net(x).squeeze(-1)
 
