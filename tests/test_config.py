@@ -133,7 +133,13 @@ def test_the_paper_protocol_sets_the_papers_experts_pi1_and_reward() -> None:
     assert protocol_settings("default", "iwre") == {}
     ram = {"observation_scale": 1 / 255}  # every method's learner on Atari RAM
     sampled = {"deterministic": False}  # and its evaluation samples, as the cards do
-    assert protocol_settings("default", "gail", "Qbert") == {"ppo": ram, "evaluation": sampled}
+    standardized = {"discriminator": {"standardize_inputs": True}}  # D_w2 on that RAM
+    assert protocol_settings("default", "gail", "Qbert") == {
+        "ppo": ram, "evaluation": sampled, "method_options": standardized
+    }  # fmt: skip
+    assert "method_options" not in protocol_settings("default", "ppo-l", "Qbert")  # no D_w2
+    assert "method_options" not in protocol_settings("default", "tpil", "Qbert")  # its own
+    assert "method_options" not in protocol_settings("default", "gail", "Hopper")
     assert protocol_settings("paper", "ppo-l", "Kangaroo")["ppo"] == ram
     assert protocol_settings("paper", "ppo-l", "Kangaroo")["evaluation"] == sampled
     paper = protocol_settings("paper", "iwre")
@@ -153,7 +159,8 @@ def test_the_paper_protocol_sets_the_papers_experts_pi1_and_reward() -> None:
     assert (hopper.data.expert, hopper.data.pi1) == ("paper", "paper-pi1")
     assert hopper.method_options == {"reward": {"form": "paper"}}
     qbert = cells["Qbert-v5/gail/b0.25/demos20/seed0"]
-    assert qbert.data.expert == "expert" and qbert.method_options == {"reward": {"form": "paper"}}
+    assert qbert.data.expert == "expert"
+    assert qbert.method_options == {"reward": {"form": "paper"}, **standardized}
     # method options of the grid merge into the protocol's, key by key
     grid = SweepGrid.from_dict({"protocol": "paper", "steps": 1024,
                                 "method_options": {"iwre": {"reward": {"clip": 5}}}})  # fmt: skip

@@ -10,11 +10,12 @@
 
 Every protocol starts from the settings of the env's kind (:data:`KIND_SETTINGS`):
 on Atari the learner's RAM is scaled by 1/255 instead of normalised by running
-statistics (see ``PPOConfig.observation_scale``), as the zoo's RAM experts are, and
-the evaluation samples the policy's actions, as the zoo's Atari cards are measured
-(``EvaluationConfig.deterministic``); then from those of its family
-(:data:`FAMILY_SETTINGS`): Swimmer's learner discounts with 0.9999, as its zoo
-expert was trained.
+statistics (see ``PPOConfig.observation_scale``), as the zoo's RAM experts are,
+D_w2 standardises that RAM by pi_1's statistics (``discriminator.standardize_inputs``,
+for every method with a D_w2), and the evaluation samples the policy's actions, as
+the zoo's Atari cards are measured (``EvaluationConfig.deterministic``); then from
+those of its family (:data:`FAMILY_SETTINGS`): Swimmer's learner discounts with
+0.9999, as its zoo expert was trained.
 """
 
 from __future__ import annotations
@@ -35,7 +36,16 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
 
 
 KIND_SETTINGS: dict[str, dict[str, Any]] = {
-    "atari": {"ppo": {"observation_scale": 1 / 255}, "evaluation": {"deterministic": False}},
+    "atari": {
+        "ppo": {"observation_scale": 1 / 255},
+        "evaluation": {"deterministic": False},
+        # D_w2 on RAM / 255 under its gradient penalty of 10 had almost no gap between
+        # pi_1 and a random policy (0.76 in logit; 3.93 standardised); over 512k steps
+        # of ChopperCommand, standardised inputs took IWRE from 0.073 to 0.151 mean
+        # normalised and GAIL-Rand from 0.043 to 0.066 (one seed;
+        # benchmarks/results/chopper-learned-reward-diagnosis.md)
+        "method_options": {"discriminator": {"standardize_inputs": True}},
+    },
 }
 """Run settings by split kind, beneath every protocol's (for every method alike)."""
 
