@@ -41,8 +41,8 @@ KIND_SETTINGS: dict[str, dict[str, Any]] = {
         "evaluation": {"deterministic": False},
         # D_w2 on RAM / 255 under its gradient penalty of 10 had almost no gap between
         # pi_1 and a random policy (0.76 in logit; 3.93 standardised); over 512k steps
-        # of ChopperCommand, standardised inputs took IWRE from 0.073 to 0.151 mean
-        # normalised and GAIL-Rand from 0.043 to 0.066 (one seed;
+        # of ChopperCommand, standardised inputs took IWRE from 0.099 to 0.161 mean
+        # normalised and GAIL-Rand from 0.053 to 0.075 (2 seeds, each ahead;
         # benchmarks/results/chopper-learned-reward-diagnosis.md)
         "method_options": {"discriminator": {"standardize_inputs": True}},
     },
