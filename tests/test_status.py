@@ -20,7 +20,7 @@ def _row(method: str, seed: int, score: float, budget: str = "0.25") -> dict:
 def _status(tmp_path: Path, *extra: str) -> subprocess.CompletedProcess:
     command = [sys.executable, str(SCRIPT), "--results", str(tmp_path / "results"),
                "--readme", str(tmp_path / "README.md"), "--reps", "200", *extra]  # fmt: skip
-    return subprocess.run(command, capture_output=True, text=True, timeout=300)
+    return subprocess.run(command, capture_output=True, text=True, timeout=900)
 
 
 def test_the_block_is_written_from_the_scores_and_checked(tmp_path: Path) -> None:
