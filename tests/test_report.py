@@ -388,3 +388,47 @@ def test_a_copy_left_half_way_by_an_interruption_is_not_counted(tmp_path: Path) 
     shutil.copytree(seed0, tmp_path / ".old" / "seed0")
     runs = collect_runs(tmp_path)
     assert [r.config["seed"] for r in runs] == [0, 1]
+
+
+def test_several_sweep_folders_pool_their_runs_as_one_sweep(sweep: Path, tmp_path: Path) -> None:
+    """A campaign's cells are archived sweep by sweep; one report pools them: the same
+    scores as one folder holding every run, and no run counted twice."""
+    import shutil
+
+    parts = [tmp_path / "part-hopper", tmp_path / "part-swimmer"]
+    for part, env in zip(parts, SCORES, strict=True):
+        shutil.copytree(sweep / env, part / env)
+    whole, pooled = tmp_path / "whole", tmp_path / "pooled"
+    assert main(["report", str(sweep), "--out", str(whole), "--reps", "200"]) == 0
+    assert main(["report", *map(str, parts), "--out", str(pooled), "--reps", "200"]) == 0
+    rows = json.loads((pooled / "scores.json").read_text())
+    assert rows == json.loads((whole / "scores.json").read_text()) and len(rows) == 22
+    report = (pooled / "report.md").read_text()
+    assert report.startswith(
+        "# Sweep report: 2 sweeps\n\nPooled from `part-hopper`, `part-swimmer`."
+    )
+    assert (pooled / "curves-Hopper-v5.png").exists() and (
+        pooled / "curves-Swimmer-v5.png"
+    ).exists()
+
+
+def test_several_folders_need_out_and_the_same_run_twice_is_an_error(
+    sweep: Path, tmp_path: Path, capsys
+) -> None:
+    import shutil
+
+    copy = tmp_path / "archive"
+    seed2 = Path("Swimmer-v5/iwre/b0.25/demos20/seed2")
+    shutil.copytree(sweep / seed2, copy / seed2)
+    assert main(["report", str(sweep), str(copy)]) == 1  # where would the report go?
+    assert main(["report", str(sweep), str(copy), "--out", str(tmp_path / "out")]) == 1
+    first, twice = capsys.readouterr().err.strip().splitlines()
+    assert first == "hoil: error: 2 sweep folders: say where the report goes with --out"
+    assert twice.startswith("hoil: error: the same run twice: ") and str(copy / seed2) in twice
+    assert not (tmp_path / "out" / "report.md").exists()
+    (copy / seed2 / "config.json").write_text(  # another seed: a run of its own, pooled
+        (copy / seed2 / "config.json").read_text().replace('"seed": 2', '"seed": 7')
+    )
+    assert main(["report", str(sweep), str(copy), "--out", str(tmp_path / "out")]) == 0
+    rows = json.loads((tmp_path / "out" / "scores.json").read_text())
+    assert sorted(r["seed"] for r in rows if r["env"] == "Swimmer-v5") == [0, 1, 2, 3, 7]

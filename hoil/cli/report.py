@@ -1,8 +1,9 @@
 """``hoil report``: a sweep's figures, report.md and IQM table with bootstrap
 confidence intervals (rliable), from its run folders.
 
-    hoil report SWEEP_DIR [--out DIR] [--method iwre]
-        figures, report.md, IQM table (rliable), METHOD against the others env by env
+    hoil report SWEEP_DIR [SWEEP_DIR ...] [--out DIR] [--method iwre]
+        figures, report.md, IQM table (rliable), METHOD against the others env by env;
+        several folders (a campaign's archived sweeps) are pooled, --out then needed
 """
 
 from __future__ import annotations
@@ -18,8 +19,10 @@ def register(commands: argparse._SubParsersAction) -> None:
     report = commands.add_parser(
         "report", help="a sweep's figures, report.md and IQM table with bootstrap CIs"
     )
-    report.add_argument("sweep_dir", type=Path, help="a sweep folder (or any folder of runs)")
-    report.add_argument("--out", type=Path, help="folder for the report (default: sweep_dir)")
+    report.add_argument("sweep_dir", type=Path, nargs="+",
+                        help="a sweep folder (or any folder of runs); several: pooled")  # fmt: skip
+    report.add_argument("--out", type=Path,
+                        help="folder for the report (default: the one sweep_dir)")  # fmt: skip
     report.add_argument("--reps", type=_reps, default=10_000,
                         help="bootstrap resamples of the confidence intervals")  # fmt: skip
     report.add_argument("--method", type=_method_name, default="iwre",

@@ -1,4 +1,5 @@
-"""A sweep's report: ``report.md`` and its figures, from the run folders under a sweep folder.
+"""A sweep's report: ``report.md`` and its figures, from the run folders under a sweep
+folder, or under several (the archives of one campaign's sweeps, pooled).
 
 :func:`write_report` writes the figures (:mod:`~hoil.experiments.results.figures`)
 and ``report.md``, whose score table gives the interquartile mean of the final
@@ -10,11 +11,11 @@ normalised scores with 95% stratified bootstrap confidence intervals, computed b
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from hoil.errors import HoilError
-from hoil.experiments.results.collect import collect_runs, group_by
+from hoil.experiments.results.collect import RunResult, collect_runs, group_by
 from hoil.experiments.results.comparisons import comparisons_markdown, env_comparisons
 from hoil.experiments.results.figures import (
     plot_env_curves,
@@ -34,29 +35,41 @@ from hoil.io import atomic_write_text
 
 
 def write_report(
-    root: Path,
+    roots: Path | Sequence[Path],
     out: Path | None = None,
     reps: int = 10_000,
     log: Callable[[str], None] | None = None,
     method: str = "iwre",
 ) -> list[Path]:
     """``report.md``, ``scores.json`` (one row per run), ``comparisons.json`` (``method``
-    against the others, env by env) and the figures of the runs under ``root`` (a
-    sweep folder), written into ``out`` (default ``root``); returns their paths,
-    report first. ``log`` (e.g. ``print``) is told each step as it starts. Only
-    finished runs count; the report says how many unfinished ones it left out."""
+    against the others, env by env) and the figures of the runs under ``roots`` (a
+    sweep folder, or several whose runs are pooled: the archived sweeps of one
+    campaign), written into ``out`` (default: the one root; needed for several);
+    returns their paths, report first. ``log`` (e.g. ``print``) is told each step as
+    it starts. Only finished runs count; the report says how many unfinished ones it
+    left out. The same run found twice (an archive given with the sweep it came from)
+    is an error, not a seed counted twice."""
     say = log or (lambda line: None)
-    root = Path(root)
-    out = Path(out) if out is not None else root
-    if not root.is_dir():
-        raise HoilError(f"{root}: no such sweep folder")
+    folders = [Path(roots)] if isinstance(roots, str | Path) else [Path(r) for r in roots]
+    if not folders:
+        raise HoilError("no sweep folder given")
+    if out is None and len(folders) > 1:
+        raise HoilError(f"{len(folders)} sweep folders: say where the report goes with --out")
+    out = Path(out) if out is not None else folders[0]
+    for root in folders:
+        if not root.is_dir():
+            raise HoilError(f"{root}: no such sweep folder")
     if out.exists() and not out.is_dir():
         raise HoilError(f"--out {out}: not a folder")
-    say(f"reading the run folders under {root} ...")
-    every = collect_runs(root, finished_only=False)
+    every: list[RunResult] = []
+    for root in folders:
+        say(f"reading the run folders under {root} ...")
+        every += collect_runs(root, finished_only=False)
+    _check_no_run_twice(every)
     results = [r for r in every if r.finished]
     if not results:
-        raise HoilError(f"{root}: no finished run folder (config.json + metrics.csv) under it")
+        where = folders[0] if len(folders) == 1 else ", ".join(map(str, folders))
+        raise HoilError(f"{where}: no finished run folder (config.json + metrics.csv) under it")
     unfinished = len(every) - len(results)
     say(f"{len(results)} finished runs ({unfinished} unfinished); drawing the figures ...")
     figures = plot_env_curves(results, out)
@@ -69,9 +82,11 @@ def write_report(
     say(f"{len(figures)} figures; interquartile means with {reps:,} bootstrap resamples ...")
     scores = score_table(results, reps=reps)
     against = env_comparisons(results, method=method, reps=reps)
+    pooled_from = ["Pooled from " + ", ".join(f"`{root.name}`" for root in folders) + ".", ""]
     text = [
-        f"# Sweep report: {root.name}",
+        f"# Sweep report: {folders[0].name if len(folders) == 1 else f'{len(folders)} sweeps'}",
         "",
+        *(pooled_from if len(folders) > 1 else []),
         f"{len(results)} finished runs in {len(group_by(results))} cell groups (seeds pooled)"
         + (
             f"; {len(every) - len(results)} unfinished runs left out."
@@ -125,3 +140,16 @@ def write_report(
     comparisons_path = out / "comparisons.json"
     atomic_write_text(comparisons_path, json.dumps(against, indent=1) + "\n")
     return [report, scores_path, comparisons_path, *figures]
+
+
+def _check_no_run_twice(runs: list[RunResult]) -> None:
+    """A one-line :class:`HoilError` naming both folders if two runs have the same
+    config (seed included): one run found twice, whose seed a report would pool twice."""
+    seen: dict[str, Path] = {}
+    for run in runs:
+        key = json.dumps(run.config, sort_keys=True)
+        if key in seen:
+            raise HoilError(
+                f"the same run twice: {seen[key]} and {run.folder}; leave one of them out"
+            )
+        seen[key] = run.folder
