@@ -84,3 +84,52 @@ def test_diagnostics_of_the_rand_methods_label_with_d_w1_alone(
     last = Run(config, tmp_path / "run", log=lambda _: None).train()[-1]
     assert last["hon/percentage_O"] == 0.0  # no rejection model: nothing is rejected
     assert last["hon/percentage_H"] + last["hon/percentage_N"] == pytest.approx(1.0)
+
+
+def test_labeller_profile_by_hand_and_in_chunks() -> None:
+    """The labeller's shares on one policy's samples, whatever the chunk size."""
+    import torch
+
+    from hoil.experiments.diagnostics import labeller_profile
+
+    class Labels:  # D_w1 in column 0, the three-way label in column 1
+        def expert_view_probabilities(self, views: np.ndarray, actions: object) -> torch.Tensor:
+            return torch.as_tensor(views[:, 0], dtype=torch.float32)
+
+        def expert_view_labels(self, views: np.ndarray, actions: object) -> torch.Tensor:
+            return torch.as_tensor(views[:, 1]).long()
+
+    views = np.array([[0.9, 1], [0.2, -1], [0.6, 0], [0.1, 0]])
+    profile = labeller_profile(Labels(), views, np.zeros(4), chunk=3)
+    assert profile["d1_mean"] == pytest.approx(0.45)
+    assert profile["d1_expert_share"] == 0.5
+    assert (profile["share_H"], profile["share_O"], profile["share_N"]) == (0.25, 0.5, 0.25)
+    assert labeller_profile(Labels(), views, np.zeros(4), chunk=1) == pytest.approx(profile)
+
+
+def test_paired_rollout_returns_the_true_returns_and_acts_on_any_view() -> None:
+    """An actor on the full state (a MuJoCo zoo policy's view) gets the state; the
+    returns are the env's own, episode by episode."""
+    import gymnasium as gym
+
+    from hoil.envs.views import STATE
+    from hoil.experiments.diagnostics import paired_rollout, rollout_both_views
+    from hoil.splits import load_split
+
+    split = load_split("Hopper-v5")
+    seen: list[tuple[int, ...]] = []
+
+    def still(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        seen.append(obs.shape)
+        return np.zeros((len(obs), 3), dtype=np.float32)
+
+    expert, learner, actions, returns = paired_rollout(split, still, STATE, 2, 7, max_steps=25)
+    assert seen[0] == (1, 11) and len(expert) == len(learner) == len(actions) == 50
+    env = gym.make("Hopper-v5")
+    for i, value in enumerate(returns):
+        env.reset(seed=7 + i)
+        by_hand = sum(float(env.step(np.zeros(3, dtype=np.float32))[1]) for _ in range(25))
+        assert value == pytest.approx(by_hand)
+    env.close()
+    views = rollout_both_views(split, lambda obs, rng: np.zeros((len(obs), 3)), 2, 7, 25)
+    assert [v.shape for v in views] == [expert.shape, learner.shape, actions.shape]

@@ -265,7 +265,8 @@ class Adversarial(Method):
 
     def _fit_d1(self, context: LearnerContext) -> ExpertViewDiscriminator:
         d1, stats = pretrained_d1(context.demonstrations, context.evolving, context.action_space,
-                                  self.config.weighting, context.generator)  # fmt: skip
+                                  self.config.weighting, context.generator,
+                                  context.reference)  # fmt: skip
         self._metrics.update(stats)
         return d1
 

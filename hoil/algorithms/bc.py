@@ -104,7 +104,7 @@ class BC(Method):
         if self.config.weighted:
             d1, stats = pretrained_d1(context.demonstrations, context.evolving,
                                       context.action_space, self.config.weighting,
-                                      context.generator)  # fmt: skip
+                                      context.generator, context.reference)  # fmt: skip
             self._weights, alpha = pi1_alpha(d1, self.config.weighting.clip)
             self._metrics.update({**stats, **alpha})
 

@@ -138,6 +138,9 @@ class LearnerContext:
     gamma: float = 0.99
     """The learner's discount (the value of an absorbing state's reward for ever)."""
     log: dict[str, float] = field(default_factory=dict)
+    reference: EvolvingData | None = None
+    """Paired data of policies that imitate nobody (random, no-op), recorded with
+    pi_1's (``data.reference``): D_w1's negatives beside pi_1's; ``None``: none."""
 
 
 class Method(ABC):
@@ -228,13 +231,15 @@ def build_learner(
     device: str = "cpu",
     oracle: QueryOracle | None = None,
     schedule_steps: int | None = None,
+    reference: EvolvingData | None = None,
 ) -> tuple[Any, LearnerContext]:
     """PPO over the two-view env with ``method``'s hook; returns ``(model, context)``.
 
     ``oracle`` is the run's oracle (a new one of ``budget`` if ``None``); the
     caller keeps it (for checkpoints), the method gets only ``oracle.access``.
     ``schedule_steps``: the run's env steps, the span of a ``linear`` learning rate
-    (:attr:`LearnerPPO.schedule_steps`).
+    (:attr:`LearnerPPO.schedule_steps`). ``reference``: see
+    :attr:`LearnerContext.reference`.
     """
     from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import VecNormalize
@@ -244,6 +249,8 @@ def build_learner(
         raise HoilError(
             f"datasets of {demonstrations.split}/{evolving.split} cannot train on {split.name}"
         )
+    if reference is not None and reference.split != split.name:
+        raise HoilError(f"reference data of {reference.split} cannot train on {split.name}")
     if oracle is None:
         oracle = QueryOracle(budget)
     elif oracle.budget != budget:
@@ -277,6 +284,7 @@ def build_learner(
         unnormalize_learner_obs=venv.unnormalize_obs,
         generator=generator,
         gamma=ppo.gamma,
+        reference=reference,
     )
     hook = _NoHook() if method.uses_true_reward else method.on_rollout
     model = LearnerPPO(

@@ -84,7 +84,14 @@ class ExpertViewScaler:
 
 
 class ExpertViewDiscriminator:
-    """D_w1 with the O_E normalisation it was trained with."""
+    """D_w1 with the O_E normalisation it was trained with.
+
+    Its negatives are pi_1's expert views (Eq. 5), and with ``reference`` data
+    (:func:`~hoil.data.datasets.load_reference`) also those of policies that imitate
+    nobody. ``pi1`` stays pi_1's samples alone: alpha and g1 are computed on them.
+    Where the reference policies rarely go where pi_1 goes, D_w1 there still
+    estimates ``rho_E / rho_pi1`` up to a constant factor, which alpha's
+    normalisation to mean 1 removes."""
 
     def __init__(
         self,
@@ -93,47 +100,56 @@ class ExpertViewDiscriminator:
         action_space: spaces.Space,
         config: DiscriminatorConfig,
         generator: torch.Generator,
+        reference: EvolvingData | None = None,
     ) -> None:
         shape = demonstrations.observations.shape[1:]
         self.scaler = ExpertViewScaler(demonstrations, evolving)
         self.image = self.scaler.image
         net = ObsActDiscriminator(shape, action_space, config.hidden)
         self.trainer = DiscriminatorTrainer(net, config, generator)
-        self.demonstrations = Samples(
-            self.prepare(demonstrations.observations),
-            torch.as_tensor(demonstrations.actions),
-            torch.ones(len(demonstrations)),
+        self.demonstrations = _samples(
+            self.prepare(demonstrations.observations), demonstrations.actions
         )
-        self.pi1 = Samples(
-            self.prepare(evolving.expert_observations),
-            torch.as_tensor(evolving.actions),
-            torch.ones(len(evolving)),
-        )
+        self.pi1 = _samples(self.prepare(evolving.expert_observations), evolving.actions)
+        self.pi1_starts = evolving.episode_starts
+        self.reference = None if reference is None else (
+            _samples(self.prepare(reference.expert_observations), reference.actions)
+        )  # fmt: skip
+        self.reference_starts = None if reference is None else reference.episode_starts
 
     def prepare(self, views: np.ndarray) -> torch.Tensor:
         """Raw O_E views -> the network's input (see :class:`ExpertViewScaler`)."""
         return self.scaler(views)
 
+    def negatives(self) -> Samples:
+        """D_w1's negatives: pi_1's samples, then the reference data's."""
+        return _joined(self.pi1, self.reference)
+
     def pretrain(self, steps: int) -> dict[str, float]:
-        """Eq. 5: expert demonstrations (1) against pi_1 under O_E (0)."""
-        return self.trainer.fit(self.demonstrations, self.pi1, steps=steps)
+        """Eq. 5: expert demonstrations (1) against pi_1 (and the reference) under O_E (0)."""
+        return self.trainer.fit(self.demonstrations, self.negatives(), steps=steps)
 
     def pretrain_early_stopped(
-        self,
-        max_steps: int,
-        demo_starts: np.ndarray,
-        pi1_starts: np.ndarray,
-        config: WeightingConfig,
+        self, max_steps: int, demo_starts: np.ndarray, config: WeightingConfig
     ) -> dict[str, float]:
-        """Eq. 5 on all but the held-out episodes of each side, checked every
+        """Eq. 5 on all but the held-out episodes of each data set, checked every
         ``check_every`` steps on the held-out ones by their balanced cross-entropy;
         D_w1 is left at the best check's weights. Returns its numbers."""
         train_d, held_d = _episode_split(demo_starts, config.held_out)
-        train_p, held_p = _episode_split(pi1_starts, config.held_out)
+        train_p, held_p = _episode_split(self.pi1_starts, config.held_out)
         if not (len(held_d) and len(held_p)):
             return {**self.pretrain(max_steps), "stopped_at": float(max_steps)}
-        train = (_subset(self.demonstrations, train_d), _subset(self.pi1, train_p))
-        held = (_subset(self.demonstrations, held_d), _subset(self.pi1, held_p))
+        train_r = held_r = None
+        if self.reference is not None:
+            assert self.reference_starts is not None
+            kept, held_out = _episode_split(self.reference_starts, config.held_out)
+            train_r, held_r = _subset(self.reference, kept), _subset(self.reference, held_out)
+        train = (
+            _subset(self.demonstrations, train_d),
+            _joined(_subset(self.pi1, train_p), train_r),
+        )
+        held_pi1 = _subset(self.pi1, held_p)
+        held = (_subset(self.demonstrations, held_d), _joined(held_pi1, held_r))
         best, best_state, best_step, waited, done = np.inf, None, 0, 0, 0
         stats: dict[str, float] = {}
         while done < max_steps and waited < config.patience:
@@ -149,14 +165,18 @@ class ExpertViewDiscriminator:
         if best_state is not None:
             self.trainer.net.load_state_dict(best_state)
         d_expert = torch.sigmoid(self.logits(held[0].obs, held[0].actions))
-        d_pi1 = torch.sigmoid(self.logits(held[1].obs, held[1].actions))
-        return {
+        d_pi1 = torch.sigmoid(self.logits(held_pi1.obs, held_pi1.actions))
+        out = {
             **stats,
             "stopped_at": float(best_step),
             "heldout_loss": float(best),
             "heldout_accuracy_expert": float((d_expert > 0.5).float().mean()),
             "heldout_accuracy_pi1": float((d_pi1 <= 0.5).float().mean()),
         }
+        if held_r is not None and len(held_r.obs):
+            d_reference = torch.sigmoid(self.logits(held_r.obs, held_r.actions))
+            out["heldout_accuracy_reference"] = float((d_reference <= 0.5).float().mean())
+        return out
 
     def _balanced_loss(self, positives: Samples, negatives: Samples) -> float:
         bce = torch.nn.functional.binary_cross_entropy_with_logits
@@ -192,16 +212,16 @@ def pretrained_d1(
     action_space: spaces.Space,
     config: WeightingConfig,
     generator: torch.Generator,
+    reference: EvolvingData | None = None,
 ) -> tuple[ExpertViewDiscriminator, dict[str, float]]:
     """D_w1 pretrained by Eq. 5 (``pretrain_steps``, or ``image_pretrain_steps`` on
-    pixels), with its last ``d1/`` losses and accuracies."""
+    pixels), with ``reference`` data as more negatives where given, and its last
+    ``d1/`` losses and accuracies."""
     d1 = ExpertViewDiscriminator(demonstrations, evolving, action_space, config.discriminator,
-                                 generator)  # fmt: skip
+                                 generator, reference)  # fmt: skip
     steps = config.image_pretrain_steps if d1.image else config.pretrain_steps
     if config.early_stopping:
-        stats = d1.pretrain_early_stopped(
-            steps, demonstrations.episode_starts, evolving.episode_starts, config
-        )
+        stats = d1.pretrain_early_stopped(steps, demonstrations.episode_starts, config)
     else:
         stats = d1.pretrain(steps)
     return d1, {f"d1/{k}": v for k, v in stats.items()}
@@ -220,6 +240,20 @@ def _episode_split(starts: np.ndarray, share: float) -> tuple[np.ndarray, np.nda
         (held if i in held_episodes else kept).append(np.arange(starts[i], starts[i + 1]))
     empty = np.zeros(0, dtype=np.int64)
     return (np.concatenate(kept) if kept else empty), (np.concatenate(held) if held else empty)
+
+
+def _samples(obs: torch.Tensor, actions: np.ndarray) -> Samples:
+    """Unweighted samples (every weight 1)."""
+    return Samples(obs, torch.as_tensor(actions), torch.ones(len(obs)))
+
+
+def _joined(first: Samples, second: Samples | None) -> Samples:
+    """``first`` then ``second`` (``first`` itself without a second)."""
+    if second is None:
+        return first
+    actions = second.actions.to(first.actions.dtype)
+    return Samples(torch.cat([first.obs, second.obs]), torch.cat([first.actions, actions]),
+                   torch.cat([first.weights, second.weights]))  # fmt: skip
 
 
 def _subset(samples: Samples, index: np.ndarray) -> Samples:

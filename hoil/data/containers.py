@@ -7,11 +7,14 @@ observation of a transition is the one its action was taken on.
   the learner's side ever gets of the expert; ``returns`` are the true returns,
   kept for evaluation and reports, never for learning.
 - :class:`EvolvingData`: pi_1's trajectories under both views (the paper's
-  "coexistence" period), paired step by step.
+  "coexistence" period), paired step by step; the same container holds the
+  reference data of two policies that imitate nobody (random, no-op), recorded in
+  the same period (:func:`hoil.data.datasets.load_reference`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,3 +115,24 @@ class EvolvingData:
 
     def __len__(self) -> int:
         return len(self.actions)
+
+    @staticmethod
+    def concatenate(parts: Sequence[EvolvingData]) -> EvolvingData:
+        """The episodes of ``parts`` (one split's), one data set after another."""
+        if not parts or len({p.split for p in parts}) != 1:
+            raise HoilError(f"concatenate needs data of one split, got {[p.split for p in parts]}")
+        offsets = np.cumsum([0] + [len(p) for p in parts[:-1]])
+        starts = [parts[0].episode_starts[:1]]
+        starts += [p.episode_starts[1:] + offset for p, offset in zip(parts, offsets, strict=True)]
+        terminated = None if any(p.terminated is None for p in parts) else (
+            np.concatenate([p.terminated for p in parts])  # type: ignore[misc]
+        )  # fmt: skip
+        return EvolvingData(
+            split=parts[0].split,
+            expert_observations=np.concatenate([p.expert_observations for p in parts]),
+            learner_observations=np.concatenate([p.learner_observations for p in parts]),
+            actions=np.concatenate([p.actions for p in parts]),
+            episode_starts=np.concatenate(starts).astype(np.int64),
+            returns=np.concatenate([p.returns for p in parts]),
+            terminated=terminated,
+        )

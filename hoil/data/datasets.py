@@ -41,11 +41,18 @@ from hoil.errors import HoilError
 from hoil.paths import datasets_dir
 from hoil.splits import AtariSplit, Split, load_split
 from hoil.versions import versions
-from hoil.zoo.acting import Actor, random_actor
+from hoil.zoo.acting import Actor, no_op_actor, random_actor
 from hoil.zoo.policy import ZooPolicy
 from hoil.zoo.shipped import ROLES, reference_returns
 
 Kind = Literal["demos", "evolving"]
+NO_OP = "no-op"
+"""The policy spec of the no-op policy: Atari's action 0, MuJoCo's zero action."""
+REFERENCE_POLICIES = ("mixture:0", NO_OP)
+"""The reference data's two policies, which imitate nobody: uniformly random actions
+(``mixture:0``, the expert's action with probability 0) and the no-op action."""
+REFERENCE_EPISODE_STEPS = 1_000
+"""The reference episodes' cut: a no-op policy may idle for an Atari game's 4,500."""
 DEFAULT_POLICY: dict[str, str] = {"demos": "expert", "evolving": "pi1"}
 NAMESPACE = "hoil"
 """The Minari namespace of hoil's datasets; below it, one namespace per split."""
@@ -67,7 +74,8 @@ class DatasetSpec:
     """``"expert"``, ``"paper"`` or ``"pi1"`` (a shipped zoo policy), ``"mixture:D"``
     (with probability D the expert's action, else a uniformly random one: the
     paper's Eq. 2; ``mixture:D:paper`` or ``mixture:D:FILE.npz`` mixes that expert),
-    or the path of a zoo policy file. Empty: the kind's default."""
+    ``"no-op"`` (:data:`NO_OP`) or the path of a zoo policy file. Empty: the kind's
+    default."""
     max_episode_steps: int | None = None
     """Truncate episodes here; ``None``: Atari 4,500, MuJoCo the env's limit."""
     sampled: bool = False
@@ -206,6 +214,8 @@ def resolve_policy(
         if sampled:
             identity["sampled"] = True
         return mixed, expert.acts_on, identity
+    if policy == NO_OP:
+        return no_op_actor(split), LEARNER, {"description": "no-op: action 0 or the zero action"}
     loaded, path = load_zoo_policy(split, policy)
     identity: dict[str, Any] = {
         "description": f"zoo policy {policy} ({loaded.header.acts_on}, step {loaded.header.step})",
@@ -429,3 +439,27 @@ def load_evolving(
         returns=np.array([float(np.sum(e.rewards)) for e in episodes]),
         terminated=np.array([bool(e.terminations[-1]) for e in episodes]),
     )
+
+
+def load_reference(
+    split: str | Split,
+    n_episodes: int,
+    seed: int = 0,
+    cache: Path | None = None,
+    generate: bool = True,
+) -> EvolvingData:
+    """Reference data under both views: ``n_episodes`` of each of
+    :data:`REFERENCE_POLICIES` (uniformly random actions, then the no-op action), cut
+    at :data:`REFERENCE_EPISODE_STEPS` steps, made on first use like pi_1's.
+
+    Recorded in the coexistence period beside pi_1's evolving data, they are D_w1's
+    negatives beside pi_1's (``data.reference``): trained on the expert against pi_1
+    alone, D_w1 called 99% of a no-op policy's ChopperCommand frames and 37-43% of a
+    random policy's expert, more than pi_1's own 17-29%
+    (``benchmarks/results/labeller-calibration-ChopperCommand-v5.md``)."""
+    split = load_split(split)
+    parts = [
+        load_evolving(split, n_episodes, seed, policy, cache, generate, REFERENCE_EPISODE_STEPS)
+        for policy in REFERENCE_POLICIES
+    ]
+    return EvolvingData.concatenate(parts)

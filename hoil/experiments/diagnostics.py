@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from hoil.algorithms.rejection import H, N, O
-from hoil.envs.views import EXPERT, LEARNER, make_paired_env
+from hoil.envs.views import EXPERT, LEARNER, STATE, make_paired_env
 
 REGIONS = (("H", H), ("O", O), ("N", N))
 
@@ -50,24 +50,37 @@ def rollout_both_views(
 
     Returns ``(expert views (m, *O_E), learner observations (m, *O_L), actions (m, *A))``.
     """
-    env = make_paired_env(split)
+    return paired_rollout(split, act, LEARNER, episodes, seed, max_steps)[:3]
+
+
+def paired_rollout(
+    split: Any, act: Any, acts_on: str, episodes: int, seed: int, max_steps: int | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``episodes`` episodes of ``act`` (on the raw ``acts_on`` view) in a paired env the
+    harness owns; episode ``i`` resets with ``seed + i``, ``max_steps`` caps each.
+
+    Returns ``(expert views (m, *O_E), learner observations (m, *O_L), actions (m, *A),
+    returns (episodes,))``, the returns under the env's true reward.
+    """
+    env = make_paired_env(split, include_state=acts_on == STATE)
     rng = np.random.default_rng(seed)
-    expert, learner, actions = [], [], []
+    expert, learner, actions, returns = [], [], [], []
     try:
         for i in range(episodes):
             obs, _ = env.reset(seed=seed + i)
-            done, steps = False, 0
+            done, steps, total = False, 0, 0.0
             while not done:
-                action = act(obs[LEARNER][None], rng)[0]
+                action = act(obs[acts_on][None], rng)[0]
                 expert.append(obs[EXPERT])
                 learner.append(obs[LEARNER])
                 actions.append(np.asarray(action))
-                obs, _, terminated, truncated, _ = env.step(action)
-                steps += 1
+                obs, reward, terminated, truncated, _ = env.step(action)
+                steps, total = steps + 1, total + float(reward)
                 done = terminated or truncated or (max_steps is not None and steps >= max_steps)
+            returns.append(total)
     finally:
         env.close()
-    return np.stack(expert), np.stack(learner), np.stack(actions)
+    return np.stack(expert), np.stack(learner), np.stack(actions), np.asarray(returns)
 
 
 def iwre_hon(method: Any, normalize: Any, views: tuple[np.ndarray, ...]) -> dict[str, float]:
@@ -88,23 +101,34 @@ def off_support_expert_rates(
     action and uniformly random actions, two episodes each from ``seed``. A
     calibrated D_w1 calls few of them expert; every such sample that the
     oracle reveals would otherwise become a positive of D_w2."""
-    from gymnasium import spaces
+    from hoil.zoo.acting import no_op_actor, random_actor
 
-    def zero(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        space = method.context.action_space
-        if isinstance(space, spaces.Discrete):
-            return np.zeros(len(obs), dtype=np.int64)
-        return np.zeros((len(obs), *space.shape), dtype=np.float32)
-
-    def uniform(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        space = method.context.action_space
-        if isinstance(space, spaces.Discrete):
-            return rng.integers(space.n, size=len(obs))
-        return rng.uniform(space.low, space.high, size=(len(obs), *space.shape)).astype(np.float32)
+    zero, uniform = no_op_actor(split), random_actor(split, LEARNER)
 
     out = {}
     for name, act in (("zero_action", zero), ("random_action", uniform)):
         expert, _, actions = rollout_both_views(split, act, 2, seed, max_steps)
         d1 = method.expert_view_probabilities(expert, torch.as_tensor(actions))
         out[f"diag/d1_expert_rate_{name}"] = float((d1 > 0.5).float().mean())
+    return out
+
+
+def labeller_profile(
+    method: Any, views: np.ndarray, actions: np.ndarray, chunk: int = 1024
+) -> dict[str, float]:
+    """How IWRE's labeller of queried samples (D_w1 and g1 on the expert view) sees one
+    policy's samples: raw expert views ``(m, *O_E)`` and their actions ``(m, *A)``.
+
+    Returns the mean of D_w1, the share it calls expert (D_w1 > 0.5) and the shares of
+    the three-way labels H, O and N. A labeller that tells the expert from others
+    gives the expert's samples a high H share and a random policy's a low one; the
+    share it gives pi_1 is its training distribution's (alpha and the pi_1 labels)."""
+    d1, labels = [], []
+    for start in range(0, len(views), chunk):  # frames: bounded memory
+        part, acts = views[start : start + chunk], torch.as_tensor(actions[start : start + chunk])
+        d1.append(method.expert_view_probabilities(part, acts).numpy())
+        labels.append(method.expert_view_labels(part, acts).numpy())
+    d1, labels = np.concatenate(d1), np.concatenate(labels)
+    out = {"d1_mean": float(d1.mean()), "d1_expert_share": float((d1 > 0.5).mean())}
+    out.update({f"share_{name}": float((labels == value).mean()) for name, value in REGIONS})
     return out

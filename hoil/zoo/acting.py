@@ -143,3 +143,19 @@ def random_actor(split: str | Split, acts_on: str) -> Actor:
         return rng.uniform(space.low, space.high, size=(n, *space.shape)).astype(space.dtype)
 
     return act
+
+
+def no_op_actor(split: str | Split, acts_on: str = "learner") -> Actor:
+    """A policy that imitates nobody by doing nothing: Atari's action 0 (NOOP), MuJoCo's
+    zero action (standing still, where the body can)."""
+    env = make_acting_env(split, acts_on)
+    space = env.action_space
+    env.close()
+
+    def act(observations: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        if isinstance(space, gym.spaces.Discrete):
+            return np.zeros(len(observations), dtype=np.int64)
+        assert isinstance(space, gym.spaces.Box)
+        return np.zeros((len(observations), *space.shape), dtype=space.dtype)
+
+    return act

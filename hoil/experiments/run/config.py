@@ -48,10 +48,18 @@ class DataConfig:
     sampled_actions: bool = False
     """Both data sets from the zoo policies' sampled actions, not their deterministic
     ones (stochastic demonstrations and evolving data; see ``hoil data make --sampled``)."""
+    reference: int = 0
+    """Episodes of each of two policies that imitate nobody (uniformly random actions,
+    the no-op action), recorded in both views beside pi_1's: D_w1's negatives beside
+    pi_1's, for every method with a D_w1 (``hoil.data.datasets.load_reference``).
+    0: none, the paper's D_w1 (expert against pi_1 alone)."""
 
     def __post_init__(self) -> None:
         for name in ("demos", "evolving"):
             _positive("data.", name, getattr(self, name))
+        reference = self.reference
+        if isinstance(reference, bool) or not isinstance(reference, int) or reference < 0:
+            raise HoilError(f"data.reference must be an integer >= 0, got {reference!r}")
         for name in ("expert", "pi1"):
             _name("data.", name, getattr(self, name))
         if not isinstance(self.sampled_actions, bool):

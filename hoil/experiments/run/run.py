@@ -25,6 +25,7 @@ from hoil.data.datasets import (
     evolving_policy,
     load_demonstrations,
     load_evolving,
+    load_reference,
     load_zoo_policy,
 )
 from hoil.errors import HoilError
@@ -165,7 +166,7 @@ class Run:
         }
         atomic_write_text(self.out / "config.json", json.dumps(record, indent=2))
 
-    def _build(self) -> None:
+    def build(self) -> None:
         """Data, method, oracle, learner: everything but files (nothing is written)."""
         c = self.config
         demos = load_demonstrations(self.split, c.data.demos, c.seed, c.data.expert,
@@ -177,6 +178,9 @@ class Run:
         pi1 = evolving_policy(c.data.pi1, c.data.expert)  # a mixture mixes the run's expert
         evolving = load_evolving(self.split, c.data.evolving, c.seed, pi1,
                                  sampled=c.data.sampled_actions)  # fmt: skip
+        reference = load_reference(self.split, c.data.reference, c.seed) if (
+            c.data.reference
+        ) else None  # fmt: skip
         torch.manual_seed(c.seed)
         self.method = make_method(c.method, c.method_options)
         # The run owns the oracle (its checkpoint is the run's); the method sees
@@ -196,6 +200,7 @@ class Run:
             c.device,
             oracle=self.oracle,
             schedule_steps=self.trained_steps or None,
+            reference=reference,
         )
         rounding = self.schedule_rounding()
         if rounding and not self.method.offline:
@@ -383,7 +388,7 @@ class Run:
         record = self._check_config(has_checkpoint)
         if record is not None and has_checkpoint:
             self._check_threads(record)
-        self._build()
+        self.build()
         # a config.json of this config without a checkpoint: a try that died before its
         # first checkpoint (in pretraining, say), which starts afresh
         state = read_state(self.out, self.method.offline) if has_checkpoint else None

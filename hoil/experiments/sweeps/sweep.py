@@ -132,7 +132,12 @@ def _record(
 
 def prepare_datasets(cells: list[Cell], log: Callable[[str], None]) -> None:
     """Make (or verify) each distinct dataset of the cells, one after another."""
-    from hoil.data.datasets import evolving_policy, load_demonstrations, load_evolving
+    from hoil.data.datasets import (
+        evolving_policy,
+        load_demonstrations,
+        load_evolving,
+        load_reference,
+    )
 
     wanted: dict[tuple, Callable[[], Any]] = {}
     for cell in cells:
@@ -146,6 +151,10 @@ def prepare_datasets(cells: list[Cell], log: Callable[[str], None]) -> None:
                 c.env, d.evolving, c.seed, p, sampled=d.sampled_actions
             )
         )
+        if d.reference:
+            wanted[("reference", c.env, d.reference, c.seed)] = lambda c=c, d=d: load_reference(
+                c.env, d.reference, c.seed
+            )
     for load in wanted.values():
         load()
     log(f"datasets ready: {len(wanted)}")
