@@ -454,8 +454,8 @@ def load_reference(
 
     Recorded in the coexistence period beside pi_1's evolving data, they are D_w1's
     negatives beside pi_1's (``data.reference``): trained on the expert against pi_1
-    alone, D_w1 called 99% of a no-op policy's ChopperCommand frames and 37-43% of a
-    random policy's expert, more than pi_1's own 17-29%
+    alone, D_w1 and g1 labelled 99% of a no-op policy's ChopperCommand samples H
+    (expert-like) and 35-43% of a random policy's, more than pi_1's own 17-29%
     (``benchmarks/results/labeller-calibration-ChopperCommand-v5.md``)."""
     split = load_split(split)
     parts = [
