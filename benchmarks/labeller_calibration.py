@@ -104,6 +104,7 @@ def profile_run(
     ``reference``, D_w1 rebuilt under that ``data.reference`` instead of the run's."""
     from hoil.data.datasets import evolving_policy, resolve_policy
     from hoil.envs.views import LEARNER
+    from hoil.errors import HoilError
     from hoil.experiments.diagnostics import labeller_profile, paired_rollout
     from hoil.experiments.evaluation import load_saved_run
     from hoil.experiments.fidelity import normalised_return
@@ -119,6 +120,8 @@ def profile_run(
     method, split = run.method, run.split
     recorded = _metrics(folder)
     rebuilt = method.metrics()
+    if "d1/accuracy_expert_side" not in rebuilt or "queries/labelled_H" not in recorded[-1]:
+        raise HoilError(f"{folder}: a run of {c.method}, which has no D_w1 and g1 to label with")
     check = (
         f"{rebuilt['d1/accuracy_expert_side']:.3f} / {rebuilt['d1/accuracy_learner_side']:.3f} "
         f"(recorded {float(recorded[0]['d1/accuracy_expert_side']):.3f} / "
@@ -160,4 +163,9 @@ def _metrics(folder: Path) -> list[dict[str, str]]:
 
 
 if __name__ == "__main__":
-    main()
+    from hoil.errors import HoilError
+
+    try:
+        main()
+    except HoilError as err:  # bad input: one line, exit 1
+        sys.exit(f"error: {err}")
