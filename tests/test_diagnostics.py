@@ -93,11 +93,10 @@ def test_labeller_profile_by_hand_and_in_chunks() -> None:
     from hoil.experiments.diagnostics import labeller_profile
 
     class Labels:  # D_w1 in column 0, the three-way label in column 1
-        def expert_view_probabilities(self, views: np.ndarray, actions: object) -> torch.Tensor:
-            return torch.as_tensor(views[:, 0], dtype=torch.float32)
-
-        def expert_view_labels(self, views: np.ndarray, actions: object) -> torch.Tensor:
-            return torch.as_tensor(views[:, 1]).long()
+        def expert_view_verdict(
+            self, views: np.ndarray, actions: object
+        ) -> tuple[torch.Tensor, torch.Tensor]:
+            return torch.as_tensor(views[:, 1]).long(), torch.as_tensor(views[:, 0]).float()
 
     views = np.array([[0.9, 1], [0.2, -1], [0.6, 0], [0.1, 0]])
     profile = labeller_profile(Labels(), views, np.zeros(4), chunk=3)

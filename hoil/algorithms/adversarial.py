@@ -458,18 +458,15 @@ class Adversarial(Method):
 
     # ------------------------------------------------- H/O/N labels (diagnostics)
 
-    def expert_view_labels(self, views: np.ndarray, actions: torch.Tensor) -> torch.Tensor:
-        """Three-way labels from D_w1 and g1 of raw expert views (diagnostics only;
-        without rejection models every sample is accepted)."""
+    def expert_view_verdict(
+        self, views: np.ndarray, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(labels, d1)`` of raw expert views ``(m, *O_E)`` (diagnostics only): the
+        three-way labels from D_w1 and g1 (without rejection models every sample is
+        accepted) and D_w1's probabilities, both ``(m,)``, from one pass."""
         if self.labeller is None:
             raise HoilError(f"{self.name} has no D_w1: it offers no H/O/N labels")
-        return self.labeller(views, actions)[0]
-
-    def expert_view_probabilities(self, views: np.ndarray, actions: torch.Tensor) -> torch.Tensor:
-        """``D_w1`` of raw expert views (diagnostics only: its calibration off support)."""
-        if self.labeller is None:
-            raise HoilError(f"{self.name} has no D_w1")
-        return self.labeller(views, actions)[1]
+        return self.labeller(views, actions)
 
     def learner_view_labels(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Three-way labels from D_w2 and g2 of normalised learner observations."""

@@ -167,7 +167,7 @@ class Method(ABC):
 
     def offers_hon_labels(self, budget: Budget) -> bool:
         """Whether, under ``budget``, it has the D_w1 (and g1) whose H/O/N labels the
-        diagnostics read (``expert_view_labels``, ``learner_view_labels``)."""
+        diagnostics read (``expert_view_verdict``, ``learner_view_labels``)."""
         del budget
         return False
 

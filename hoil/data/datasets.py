@@ -173,7 +173,7 @@ def load_zoo_policy(split: Split, policy: str) -> tuple[ZooPolicy, Path]:
         loaded, path = _zoo_policy(split, policy)
     else:
         raise HoilError(
-            f"policy must be {', '.join(ROLES)}, mixture:D or a .npz file, got {policy!r}"
+            f"policy must be {', '.join(ROLES)}, mixture:D, {NO_OP} or a .npz file, got {policy!r}"
         )
     if loaded.header.env_id != split.env_id:
         raise HoilError(f"{path}: a policy for {loaded.header.env_id}, not {split.env_id}")

@@ -87,7 +87,7 @@ def iwre_hon(method: Any, normalize: Any, views: tuple[np.ndarray, ...]) -> dict
     """The H/O/N metrics of an IWRE method on samples from :func:`rollout_both_views`."""
     expert, learner, actions = views
     acts = torch.as_tensor(actions)
-    l1 = method.expert_view_labels(expert, acts).numpy()
+    l1 = method.expert_view_verdict(expert, acts)[0].numpy()
     obs = torch.as_tensor(normalize(learner), dtype=torch.float32)
     l2 = method.learner_view_labels(obs, acts).numpy()
     return hon_metrics(l1, l2)
@@ -108,7 +108,7 @@ def off_support_expert_rates(
     out = {}
     for name, act in (("zero_action", zero), ("random_action", uniform)):
         expert, _, actions = rollout_both_views(split, act, 2, seed, max_steps)
-        d1 = method.expert_view_probabilities(expert, torch.as_tensor(actions))
+        d1 = method.expert_view_verdict(expert, torch.as_tensor(actions))[1]
         out[f"diag/d1_expert_rate_{name}"] = float((d1 > 0.5).float().mean())
     return out
 
@@ -126,8 +126,9 @@ def labeller_profile(
     d1, labels = [], []
     for start in range(0, len(views), chunk):  # frames: bounded memory
         part, acts = views[start : start + chunk], torch.as_tensor(actions[start : start + chunk])
-        d1.append(method.expert_view_probabilities(part, acts).numpy())
-        labels.append(method.expert_view_labels(part, acts).numpy())
+        verdict, probabilities = method.expert_view_verdict(part, acts)
+        labels.append(verdict.numpy())
+        d1.append(probabilities.numpy())
     d1, labels = np.concatenate(d1), np.concatenate(labels)
     out = {"d1_mean": float(d1.mean()), "d1_expert_share": float((d1 > 0.5).mean())}
     out.update({f"share_{name}": float((labels == value).mean()) for name, value in REGIONS})

@@ -133,7 +133,9 @@ def fidelity_entry(episodes: dict[str, np.ndarray]) -> dict[str, float]:
 
 def random_actor(split: str | Split, acts_on: str) -> Actor:
     """A uniformly random policy over the env's action space (the 0 of normalised scores)."""
-    space = make_acting_env(split, acts_on).action_space
+    env = make_acting_env(split, acts_on)
+    space = env.action_space
+    env.close()
 
     def act(observations: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         n = len(observations)
