@@ -33,6 +33,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from hoil.experiments.diagnostics import labeller_profile, paired_rollout
+
 POLICIES = ("expert", "pi1", "learner", "random", "no-op")
 
 
@@ -59,13 +61,12 @@ def main() -> None:
     code, load_before, started = revision(), os.getloadavg()[0], time.perf_counter()
     rows, env_ids = [], set()
     for folder in args.runs:
-        for reference in args.reference or [None]:
-            env_id, run_rows = profile_run(
-                folder, args.episodes, args.max_steps, args.seed, reference
-            )
-            env_ids.add(env_id)
-            rows += run_rows
-            print("\n".join(run_rows), flush=True)
+        env_id, run_rows = profile_run(
+            folder, args.episodes, args.max_steps, args.seed, args.reference or [None]
+        )
+        env_ids.add(env_id)
+        rows += run_rows
+        print("\n".join(run_rows), flush=True)
     lines = [
         f"# IWRE's labeller (D_w1, g1) on five policies: {', '.join(sorted(env_ids))}",
         "",
@@ -98,28 +99,52 @@ def main() -> None:
 
 
 def profile_run(
-    folder: Path, episodes: int, max_steps: int, seed: int, reference: int | None = None
+    folder: Path, episodes: int, max_steps: int, seed: int, references: list[int | None]
 ) -> tuple[str, list[str]]:
-    """The table rows of one run: its labeller on each of :data:`POLICIES`; with
-    ``reference``, D_w1 rebuilt under that ``data.reference`` instead of the run's."""
-    from hoil.data.datasets import evolving_policy, resolve_policy
-    from hoil.envs.views import LEARNER
-    from hoil.errors import HoilError
-    from hoil.experiments.diagnostics import labeller_profile, paired_rollout
+    """The table rows of one run: its labeller on each of :data:`POLICIES`, once per
+    entry of ``references`` (None: the run's own D_w1; N: D_w1 rebuilt under
+    ``data.reference = N``). The policies are rolled out once and labelled by each."""
     from hoil.experiments.evaluation import load_saved_run
     from hoil.experiments.fidelity import normalised_return
-    from hoil.experiments.run.run import Run
-    from hoil.zoo.acting import no_op_actor, random_actor
 
     saved = load_saved_run(folder)
+    rollouts: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+    rows: list[str] = []
+    for reference in references:
+        run, label, check_row = rebuilt_labeller(folder, saved, reference)
+        if rollouts is None:  # the same episodes for every labeller
+            rollouts = roll_out_policies(run, saved, episodes, seed, max_steps)
+        rows.append(check_row)
+        for name in POLICIES:
+            views, actions, returns = rollouts[name]
+            p = labeller_profile(run.method, views, actions)
+            score = normalised_return(float(returns.mean()), run.references)
+            shown = f"{returns.mean():.0f}" + ("" if score is None else f" ({score:.3f})")
+            rows.append(
+                f"| {label} | {name} | {len(views):,} | {shown} | {p['d1_mean']:.3f} "
+                f"| {p['d1_expert_share']:.3f} | {p['share_H']:.3f} | {p['share_O']:.3f} "
+                f"| {p['share_N']:.3f} |"
+            )
+        recorded = _metrics(folder)
+        queried = [float(r["queries/labelled_H"]) for r in recorded if r.get("queries/labelled_H")]
+        if queried and run.config.data.reference == saved.config.data.reference:  # its own D_w1
+            rows.append(f"| {label} | queried (training) | | | | | {np.mean(queried):.3f} | | |")
+    return run.split.name, rows
+
+
+def rebuilt_labeller(folder: Path, saved: Any, reference: int | None) -> tuple[Any, str, str]:
+    """``(run, label, check row)``: the run's setup rebuilt from its config (with
+    ``reference``, under that ``data.reference``); its D_w1 and g1 label. The check
+    row sets the rebuilt D_w1's accuracies beside those in the run's first metrics row."""
+    from hoil.errors import HoilError
+    from hoil.experiments.run.run import Run
+
     c = saved.config
     if reference is not None:
         c = replace(c, data=replace(c.data, reference=reference))
     run = Run(c, folder, log=lambda line: None)
     run.build()  # writes nothing; D_w1 and g1 from the run's own setup
-    method, split = run.method, run.split
-    recorded = _metrics(folder)
-    rebuilt = method.metrics()
+    recorded, rebuilt = _metrics(folder), run.method.metrics()
     if "d1/accuracy_expert_side" not in rebuilt or "queries/labelled_H" not in recorded[-1]:
         raise HoilError(f"{folder}: a run of {c.method}, which has no D_w1 and g1 to label with")
     check = (
@@ -127,8 +152,20 @@ def profile_run(
         f"(recorded {float(recorded[0]['d1/accuracy_expert_side']):.3f} / "
         f"{float(recorded[0]['d1/accuracy_learner_side']):.3f})"
     )
-    queried = [float(r["queries/labelled_H"]) for r in recorded if r.get("queries/labelled_H")]
-    greedy = saved.greedy()
+    label = f"{c.method} {run.split.name} seed {c.seed}, reference {c.data.reference}"
+    return run, label, f"| {label} | D_w1 rebuilt | | {check} | | | | | |"
+
+
+def roll_out_policies(
+    run: Any, saved: Any, episodes: int, seed: int, max_steps: int
+) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """``{policy: (expert views, actions, episode returns)}`` of each of :data:`POLICIES`,
+    ``episodes`` episodes from reset seed ``seed``, in a paired env of the harness."""
+    from hoil.data.datasets import evolving_policy, resolve_policy
+    from hoil.envs.views import LEARNER
+    from hoil.zoo.acting import no_op_actor, random_actor
+
+    c, split, greedy = run.config, run.split, saved.greedy()
     torch.manual_seed(seed)  # the learner's sampled actions repeat
     actors: dict[str, tuple[Any, str]] = {
         "expert": resolve_policy(split, c.data.expert, c.data.sampled_actions)[:2],
@@ -139,22 +176,12 @@ def profile_run(
         "random": (random_actor(split, LEARNER), LEARNER),
         "no-op": (no_op_actor(split), LEARNER),
     }
-    label = f"{c.method} {split.name} seed {c.seed}, reference {c.data.reference}"
-    rows = [f"| {label} | D_w1 rebuilt | | {check} | | | | | |"]
+    out = {}
     for name in POLICIES:
         act, acts_on = actors[name]
         views, _, actions, returns = paired_rollout(split, act, acts_on, episodes, seed, max_steps)
-        p = labeller_profile(method, views, actions)
-        score = normalised_return(float(returns.mean()), run.references)
-        shown = f"{returns.mean():.0f}" + ("" if score is None else f" ({score:.3f})")
-        rows.append(
-            f"| {label} | {name} | {len(views):,} | {shown} | {p['d1_mean']:.3f} "
-            f"| {p['d1_expert_share']:.3f} | {p['share_H']:.3f} | {p['share_O']:.3f} "
-            f"| {p['share_N']:.3f} |"
-        )
-    if queried and c.data.reference == saved.config.data.reference:  # the run's own D_w1
-        rows.append(f"| {label} | queried (training) | | | | | {np.mean(queried):.3f} | | |")
-    return split.name, rows
+        out[name] = (views, actions, returns)
+    return out
 
 
 def _metrics(folder: Path) -> list[dict[str, str]]:
