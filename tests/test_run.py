@@ -54,6 +54,31 @@ def test_kill_9_and_resume_ends_with_the_same_numbers(tmp_path: Path, policy: st
     assert model.num_timesteps == 4096
 
 
+@pytest.mark.slow
+def test_a_finished_run_is_extended_to_the_numbers_of_a_longer_one_and_never_cut(
+    tmp_path: Path, policy: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = [*TINY, "--method", "gail", "--expert", policy, "--pi1", policy, "--steps", "2048"]
+    whole, short = tmp_path / "whole", tmp_path / "short"
+    assert main([*args, "--out", str(whole)]) == 0
+    assert main([*args, "--steps", "1024", "--out", str(short)]) == 0
+    capsys.readouterr()
+    assert main(["train", "--out", str(short), "--resume", "--steps", "2048"]) == 0
+    assert "extended from 1,024 to 2,048 steps after step 1,024" in capsys.readouterr().out
+    assert metric_rows_without_wall_time(short) == metric_rows_without_wall_time(whole)
+    record = json.loads((short / "config.json").read_text())
+    assert record["config"]["schedule"]["steps"] == 2048 and record["schedule"]["segments"] == 4
+    assert [(e["from_steps"], e["to_steps"], e["after_step"]) for e in record["extended"]] == [
+        (1024, 2048, 1024)
+    ]
+    before = (short / "metrics.csv").read_bytes()
+    capsys.readouterr()
+    assert main(["train", "--out", str(short), "--resume", "--steps", "1024"]) == 1
+    assert "never cut" in capsys.readouterr().err
+    assert (short / "metrics.csv").read_bytes() == before  # nothing written
+    assert main(["train", "--out", str(short), "--resume"]) == 0  # its own, extended config
+
+
 def test_ppo_l_run_writes_a_complete_folder(tmp_path: Path, policy: str) -> None:
     out = tmp_path / "run"
     args = [*TINY, "--method", "ppo-l", "--expert", policy, "--pi1", policy, "--out", str(out)]

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -258,6 +259,47 @@ def test_reuse_copies_the_finished_cells_of_the_same_config_only(
     assert len(err) == 1 and "holds a finished run of another config (seed)" in err[0]
     assert main([*flags, "--out", str(tmp_path / "new"), "--reuse", str(tmp_path)]) == 1
     assert "not a sweep folder (no sweep.json)" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_extend_continues_finished_cells_to_the_numbers_of_a_longer_sweep(
+    tiny, tmp_path: Path, capsys
+) -> None:
+    flags, whole = tiny
+    out = tmp_path / "short"
+    argv = [*flags, "--workers", "2", "--out", str(out)]
+    assert main([*argv, "--steps", "1024"]) == 0
+    capsys.readouterr()
+    assert main(argv) == 1  # more steps, no --extend: another grid
+    assert "another grid (steps) (--extend continues its cells to more steps)" in (
+        capsys.readouterr().err
+    )
+    assert main([*argv, "--extend"]) == 0
+    assert "2 to resume (2 extended), 0 new" in capsys.readouterr().err
+    for name in CELLS:  # resumed from their checkpoints: the longer sweep's numbers
+        assert metric_rows_without_wall_time(out / name) == metric_rows_without_wall_time(
+            whole / name
+        )
+        extended = json.loads((out / name / "config.json").read_text())["extended"]
+        assert [(e["from_steps"], e["to_steps"]) for e in extended] == [(1024, 2048)]
+    record = json.loads((out / "sweep.json").read_text())
+    assert record["grid"]["steps"] == 2048
+    assert [(e["from"], e["to"]) for e in record["extended"]] == [
+        ({"steps": 1024}, {"steps": 2048})
+    ]
+    assert main(argv) == 0  # now the folder's own grid: every cell done
+    assert "2 done (skipped), 0 to resume, 0 new" in capsys.readouterr().err
+    # fewer steps would cut the finished runs: refused, every cell left done
+    assert main([*argv, "--steps", "1024", "--extend"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "would cut it" in err[0]
+    assert all((out / name / "done.json").exists() for name in CELLS)
+    # a copy without checkpoints (reused from elsewhere, archived) cannot go on
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy, ignore=shutil.ignore_patterns("checkpoint", ".sweep.lock"))
+    assert main([*flags, "--steps", "4096", "--out", str(copy), "--extend"]) == 1
+    assert "without a checkpoint to go on from" in capsys.readouterr().err
+    assert all((copy / name / "done.json").exists() for name in CELLS)
 
 
 @pytest.mark.slow

@@ -63,6 +63,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     sweep.add_argument("--reuse", action="append", type=Path, default=[], metavar="SWEEP_DIR",
                        help="copy the cells this sweep finished with the same config "
                        "instead of training them (repeatable)")  # fmt: skip
+    sweep.add_argument("--extend", action="store_true",
+                       help="the grid may ask for more steps than the folder's: finished "
+                       "cells go on from their last checkpoint to them")  # fmt: skip
     sweep.add_argument("--dry-run", action="store_true", help="list the cells, run nothing")
     sweep.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                        help="progress bar (default: when stderr is a terminal)")  # fmt: skip
@@ -103,7 +106,7 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
         return
     show = sys.stderr.isatty() if args.progress is None else args.progress
     outcome = run_sweep(grid, out, args.workers, args.backend, args.address, args.cpus_per_task,
-                        progress=show, reuse=args.reuse)  # fmt: skip
+                        progress=show, reuse=args.reuse, extend=args.extend)  # fmt: skip
     print(
         f"{out}: {outcome.total} cells: {len(outcome.skipped)} were done, "
         f"{len(outcome.finished)} finished now ({len(outcome.resumed)} resumed, "

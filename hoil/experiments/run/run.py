@@ -155,16 +155,57 @@ class Run:
                 events.unlink(missing_ok=True)
         record = {
             "config": self.config.to_dict(),
-            "schedule": {  # what the config's schedule becomes in whole rollouts
-                "trained_steps": self.trained_steps,
-                "segment_steps": 0 if self.method.offline else self.segment,
-                "segments": 0 if self.method.offline else self.n_segments,
-            },
+            "schedule": self._schedule_record(),
             "command": " ".join(sys.argv),
             "versions": versions(),
             "runtime": runtime(),
         }
         atomic_write_text(self.out / "config.json", json.dumps(record, indent=2))
+
+    def _schedule_record(self) -> dict[str, int]:
+        """What the config's schedule becomes in whole rollouts (config.json's record)."""
+        return {
+            "trained_steps": self.trained_steps,
+            "segment_steps": 0 if self.method.offline else self.segment,
+            "segments": 0 if self.method.offline else self.n_segments,
+        }
+
+    def _extend(self, record: dict[str, Any], trained_segments: int) -> None:
+        """A resumed run whose ``schedule.steps`` differs from its config.json's: more
+        segments extend it (config.json rewritten, the extension appended to its
+        ``extended`` list), fewer than it has trained are refused (a run is never cut:
+        its metrics would not be those of its config)."""
+        before = (record["config"].get("schedule") or {}).get("steps")
+        after = self.config.schedule.steps
+        if before == after:
+            return
+        trained = trained_segments * self.segment
+        if self.n_segments < trained_segments:
+            raise HoilError(
+                f"{self.out}: has trained {trained:,} steps, more than schedule.steps "
+                f"{after:,} asks for (a run is extended, never cut)"
+            )
+        extension = {
+            "from_steps": before,
+            "to_steps": after,
+            "after_step": trained,
+            "command": " ".join(sys.argv),
+            "hoil_revision": versions().get("hoil_revision"),
+            "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        }
+        updated = {
+            **record,
+            "config": self.config.to_dict(),
+            "schedule": self._schedule_record(),
+            "extended": [*record.get("extended", []), extension],
+        }
+        atomic_write_text(self.out / "config.json", json.dumps(updated, indent=2))
+        self.log(f"{self.out}: extended from {before:,} to {after:,} steps after step {trained:,}")
+        if self.config.ppo.learning_rate_schedule == "linear":
+            self.log(
+                "note: the linear learning rate now decays to 0 at the new end: from here "
+                f"on the run is not one trained for {after:,} steps from the start"
+            )
 
     def build(self) -> None:
         """Data, method, oracle, learner: everything but files (nothing is written)."""
@@ -399,6 +440,8 @@ class Run:
             self._configure_logger(None)
             return self._train_offline()
         start, rows = (0, []) if state is None else self._load_checkpoint(state)
+        if state is not None and record is not None:
+            self._extend(record, start)
         if start >= self.n_segments:  # finished (killed, at worst, before its policy)
             if not all((self.out / name).exists() for name in ("policy.zip", "vecnormalize.pkl")):
                 self._save_policy()

@@ -68,6 +68,29 @@ def check_done_cell(cell: Cell, run_dir: Path) -> None:
         )
 
 
+def extends(cell: Cell, run_dir: Path) -> bool:
+    """Whether ``cell`` extends the finished run of ``run_dir``: their configs differ
+    in ``schedule.steps`` alone. One-line error where the cell's steps are fewer (a
+    run is extended, never cut) or the run kept no checkpoint to go on from (an
+    archived or reused copy)."""
+    if config_differences(cell, run_dir) != ["schedule.steps"]:
+        return False
+    recorded = recorded_config(run_dir)
+    assert recorded is not None  # config_differences read it
+    theirs, mine = recorded["schedule"]["steps"], cell.config.schedule.steps
+    if mine < theirs:
+        raise HoilError(
+            f"{run_dir}: finished at schedule.steps {theirs:,}; the grid's {mine:,} would "
+            "cut it (a run is extended, never cut)"
+        )
+    if not (Path(run_dir) / "checkpoint" / "state.json").exists():
+        raise HoilError(
+            f"{run_dir}: finished without a checkpoint to go on from (an archived or "
+            "reused copy), so it cannot be extended; train it in another --out"
+        )
+    return True
+
+
 def check_sources(sources: Iterable[Path]) -> list[Path]:
     """The ``--reuse`` folders, each a sweep folder (with ``sweep.json``); one-line error
     otherwise."""

@@ -11,7 +11,10 @@ Running the same command again continues a sweep: done cells are skipped (each
 checked to be a run of its cell's config), started ones resume from their last
 checkpoint (a run resumes to the same numbers, so a killed sweep ends with the
 metrics of an uninterrupted one), new ones start. A second sweep on a folder whose
-lock is held is refused.
+lock is held is refused. ``extend`` (``hoil sweep --extend``) lets the grid ask for
+more steps than the folder's: its finished cells resume from their last checkpoint
+to the new steps (:meth:`~hoil.experiments.run.Run.train` records the extension in
+each run's config.json), as a curve still rising asks.
 
 The datasets every cell needs are made before any worker starts, one at a time,
 so that parallel workers never write one dataset folder at once. ``reuse``
@@ -34,10 +37,13 @@ from pathlib import Path
 from typing import Any
 
 from hoil.errors import HoilError
-from hoil.experiments.sweeps.cell import cell_state
+from hoil.experiments.sweeps.cell import DONE, cell_state
 from hoil.experiments.sweeps.grid import Cell, SweepGrid
 from hoil.io import atomic_write_text
 from hoil.versions import versions
+
+STEP_KEYS = frozenset({"steps", "atari_steps"})
+"""The grid's keys that ``extend`` lets differ from a folder's sweep.json."""
 
 LOCK_NAME = ".sweep.lock"
 
@@ -86,6 +92,8 @@ class SweepOutcome:
     reused: dict[str, str] = field(default_factory=dict)
     """Cells copied from another sweep (``--reuse``) this call: name -> source folder."""
     resumed: list[str] = field(default_factory=list)
+    extended: list[str] = field(default_factory=list)
+    """Finished cells resumed to the grid's larger steps (``extend``), also in resumed."""
     finished: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
 
@@ -96,8 +104,10 @@ def _record(
     cells: list[Cell],
     backend: str,
     reused: dict[str, str] | None = None,
+    extend: bool = False,
 ) -> None:
-    """Write ``sweep.json``; refuse a folder that holds a sweep of another grid.
+    """Write ``sweep.json``; refuse a folder that holds a sweep of another grid (but
+    for its steps, with ``extend``: each such call joins the record's ``extended``).
 
     ``reused`` (cell name -> source folder) joins the record's ``reused`` map, which
     keeps the cells reused by earlier calls too.
@@ -105,25 +115,36 @@ def _record(
     path = folder / "sweep.json"
     mine = grid.to_dict()
     earlier: dict[str, str] = {}
+    extensions: list[dict[str, Any]] = []
     if path.exists():
         try:
             previous = json.loads(path.read_text())
             theirs = previous["grid"]
             earlier = dict(previous.get("reused", {}))
+            extensions = list(previous.get("extended", []))
         except (OSError, ValueError, KeyError, TypeError) as err:
             raise HoilError(f"{path}: unreadable sweep record ({err})") from None
         changed = sorted(k for k in mine if theirs.get(k) != json.loads(json.dumps(mine[k])))
-        if changed:
+        steps_only = bool(changed) and set(changed) <= STEP_KEYS
+        if changed and not (extend and steps_only):
+            hint = " (--extend continues its cells to more steps)" if steps_only else ""
             raise HoilError(
-                f"{folder}: holds a sweep of another grid ({', '.join(changed)}); "
+                f"{folder}: holds a sweep of another grid ({', '.join(changed)}){hint}; "
                 "use another --out or the same settings"
             )
+        if changed:
+            extensions.append({
+                "from": {key: theirs.get(key) for key in changed},
+                "to": {key: mine[key] for key in changed},
+                "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            })  # fmt: skip
     record = {
         "grid": mine,
         "cells": [cell.name for cell in cells],
         "command": " ".join(sys.argv),
         "backend": backend,
         "reused": {**earlier, **(reused or {})},
+        **({"extended": extensions} if extensions else {}),
         "versions": versions(),
         "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
@@ -213,15 +234,22 @@ def run_sweep(
     progress: bool = False,
     log: Callable[[str], None] | None = None,
     reuse: list[Path] | None = None,
+    extend: bool = False,
 ) -> SweepOutcome:
     """Run (or continue) the sweep of ``grid`` in ``folder``; see the module docstring.
 
     Cells that fail are reported in the outcome (their traceback in the cell's
     ``error.txt``) while the other cells go on. ``reuse``: sweep folders whose finished
-    cells of the same config are copied instead of trained.
+    cells of the same config are copied instead of trained. ``extend``: the grid may
+    ask for more steps than the folder's; finished cells are continued to them.
     """
     from hoil.experiments.sweeps.backends import run_local, run_ray
-    from hoil.experiments.sweeps.reuse import check_done_cell, check_sources, reuse_cells
+    from hoil.experiments.sweeps.reuse import (
+        check_done_cell,
+        check_sources,
+        extends,
+        reuse_cells,
+    )
 
     def say(message: str) -> None:
         (log or (lambda m: print(m, file=sys.stderr, flush=True)))(message)
@@ -230,8 +258,15 @@ def run_sweep(
     cells = grid.cells()
     sources = check_sources(reuse or [])
     with SweepLock(folder):
-        _record(folder, grid, cells, backend)
-        outcome = SweepOutcome(total=len(cells))
+        reopened = [  # checked, every one, before anything is written
+            cell for cell in cells
+            if extend and cell_state(folder / cell.name) == "done"
+            and extends(cell, folder / cell.name)
+        ]  # fmt: skip
+        _record(folder, grid, cells, backend, extend=extend)
+        for cell in reopened:  # resumed from its last checkpoint to the grid's steps
+            (folder / cell.name / DONE).unlink()
+        outcome = SweepOutcome(total=len(cells), extended=[cell.name for cell in reopened])
         outcome.reused = reuse_cells(cells, folder, sources, say)
         if outcome.reused:
             _record(folder, grid, cells, backend, outcome.reused)
@@ -248,7 +283,9 @@ def run_sweep(
         say(
             f"{folder}: {len(cells)} cells: {len(outcome.skipped)} done (skipped"
             + (f"; {len(outcome.reused)} reused now" if outcome.reused else "")
-            + f"), {len(outcome.resumed)} to resume, {len(tasks) - len(outcome.resumed)} new"
+            + f"), {len(outcome.resumed)} to resume"
+            + (f" ({len(outcome.extended)} extended)" if outcome.extended else "")
+            + f", {len(tasks) - len(outcome.resumed)} new"
         )
         if not tasks:
             return outcome
