@@ -11,7 +11,8 @@ every segment (bootstrapped like a time-out), the same in both.
 
 Run folder::
 
-    config.json       the resolved config, versions, command
+    config.json       the resolved config, versions, command (and ``extended``:
+                      each extension of the run to more steps)
     metrics.csv       one row per segment: step, evaluation, oracle, method numbers
     sb3/              SB3's logger output (progress.csv; TensorBoard if installed)
     checkpoint/       the latest complete checkpoint; state.json is written last
@@ -30,6 +31,11 @@ in ``state.json``) and the thread count. A refused command changes no file. A
 folder without a checkpoint holds no run yet: a command with another config
 starts afresh there (a run that failed before its first checkpoint does not
 refuse the corrected command).
+
+A finished (or started) run resumed with a larger ``schedule.steps`` is extended:
+it goes on from its last checkpoint, and its config.json takes the new steps and
+records the extension. Under a constant learning rate its numbers are those of a
+run trained that long from the start; fewer steps than it has trained are refused.
 """
 
 from hoil.experiments.run.config import (
