@@ -289,6 +289,11 @@ def test_extend_continues_finished_cells_to_the_numbers_of_a_longer_sweep(
     ]
     assert main(argv) == 0  # now the folder's own grid: every cell done
     assert "2 done (skipped), 0 to resume, 0 new" in capsys.readouterr().err
+    archived = tmp_path / "archived"
+    assert main(["archive", str(out), "--into", str(archived)]) == 0
+    for name in CELLS:  # the extension's command too, with no machine's folders
+        text = (archived / name / "config.json").read_text()
+        assert '"extended"' in text and str(tmp_path) not in text
     # fewer steps would cut the finished runs: refused, every cell left done
     assert main([*argv, "--steps", "1024", "--extend"]) == 1
     err = capsys.readouterr().err.strip().splitlines()

@@ -112,8 +112,9 @@ def archive_sweep(
 
 
 def _copy(source: Path, target: Path) -> None:
-    """Copy one file of a cell; a ``config.json``'s command with its absolute paths cut
-    (its run config, which ``--reuse`` compares, stays as it is)."""
+    """Copy one file of a cell; a ``config.json``'s commands (the run's, each
+    extension's) with their absolute paths cut (its run config, which ``--reuse``
+    compares, stays as it is)."""
     if source.name != "config.json":
         shutil.copy2(source, target)
         return
@@ -121,8 +122,10 @@ def _copy(source: Path, target: Path) -> None:
         record = json.loads(source.read_text())
     except (OSError, ValueError) as err:
         raise HoilError(f"{source}: unreadable run config ({err})") from None
-    if isinstance(record, dict) and isinstance(record.get("command"), str):
-        record["command"] = _without_paths(record["command"])
+    if isinstance(record, dict):
+        for entry in [record, *record.get("extended", [])]:
+            if isinstance(entry, dict) and isinstance(entry.get("command"), str):
+                entry["command"] = _without_paths(entry["command"])
     target.write_text(json.dumps(record, indent=2))
 
 
