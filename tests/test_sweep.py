@@ -299,6 +299,16 @@ def test_extend_continues_finished_cells_to_the_numbers_of_a_longer_sweep(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "would cut it" in err[0]
     assert all((out / name / "done.json").exists() for name in CELLS)
+    # steps that round up to the segments trained cut nothing, as the run judges too
+    assert main([*argv, "--steps", "2000", "--extend"]) == 0
+    assert "2 to resume (2 extended), 0 new" in capsys.readouterr().err
+    for name in CELLS:  # nothing trained again; the record takes the grid's steps
+        assert metric_rows_without_wall_time(out / name) == metric_rows_without_wall_time(
+            whole / name
+        )
+        record = json.loads((out / name / "config.json").read_text())
+        assert record["config"]["schedule"]["steps"] == 2000
+        assert record["schedule"]["trained_steps"] == 2048
     # a copy without checkpoints (reused from elsewhere, archived) cannot go on
     copy = tmp_path / "copy"
     shutil.copytree(out, copy, ignore=shutil.ignore_patterns("checkpoint", ".sweep.lock"))

@@ -160,6 +160,16 @@ class RunConfig:
         return Budget(self.budget_ratio, self.max_queries)
 
     @property
+    def segments(self) -> tuple[int, int]:
+        """``(segment, n_segments)``: the env steps of one segment, ``schedule.segment_steps``
+        rounded up to whole rollouts of ``ppo.n_steps * ppo.n_envs`` steps, and how many
+        segments cover ``schedule.steps`` (the last may pass it). What a run trains, and so
+        what decides whether another ``schedule.steps`` extends a run or would cut it."""
+        rollout = self.ppo.n_steps * self.ppo.n_envs
+        segment = -(-self.schedule.segment_steps // rollout) * rollout
+        return segment, -(-self.schedule.steps // segment)
+
+    @property
     def queries(self) -> bool:
         """Whether the method ever asks the oracle at this budget (if not, the budget
         does not apply, and the run's name and titles carry none)."""

@@ -228,8 +228,7 @@ class Run:
         # only its query access (context.oracle).
         self.oracle = QueryOracle(c.budget)
         self.rollout = c.ppo.n_steps * c.ppo.n_envs
-        self.segment = -(-c.schedule.segment_steps // self.rollout) * self.rollout
-        self.n_segments = -(-c.schedule.steps // self.segment)
+        self.segment, self.n_segments = c.segments
         self.model, self.context = build_learner(
             self.split,
             self.method,

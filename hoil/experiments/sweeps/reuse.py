@@ -24,6 +24,7 @@ import json
 import os
 import shutil
 from collections.abc import Callable, Iterable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -70,18 +71,22 @@ def check_done_cell(cell: Cell, run_dir: Path) -> None:
 
 def extends(cell: Cell, run_dir: Path) -> bool:
     """Whether ``cell`` extends the finished run of ``run_dir``: their configs differ
-    in ``schedule.steps`` alone. One-line error where the cell's steps are fewer (a
-    run is extended, never cut) or the run kept no checkpoint to go on from (an
-    archived or reused copy)."""
+    in ``schedule.steps`` alone. One-line error where the cell trains fewer segments
+    (a run is extended, never cut: steps that round to the run's segments are no cut,
+    as the run itself judges on resuming) or the run kept no checkpoint to go on from
+    (an archived or reused copy)."""
     if config_differences(cell, run_dir) != ["schedule.steps"]:
         return False
     recorded = recorded_config(run_dir)
     assert recorded is not None  # config_differences read it
-    theirs, mine = recorded["schedule"]["steps"], cell.config.schedule.steps
-    if mine < theirs:
+    theirs = recorded["schedule"]["steps"]
+    trained = replace(cell.config, schedule=replace(cell.config.schedule, steps=theirs))
+    if cell.config.segments[1] < trained.segments[1]:
+        segment, segments = trained.segments
         raise HoilError(
-            f"{run_dir}: finished at schedule.steps {theirs:,}; the grid's {mine:,} would "
-            "cut it (a run is extended, never cut)"
+            f"{run_dir}: finished at schedule.steps {theirs:,} ({segments * segment:,} "
+            f"trained); the grid's {cell.config.schedule.steps:,} would cut it (a run is "
+            "extended, never cut)"
         )
     if not (Path(run_dir) / "checkpoint" / "state.json").exists():
         raise HoilError(
