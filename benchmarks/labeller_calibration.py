@@ -107,11 +107,11 @@ def profile_run(
     from hoil.experiments.evaluation import load_saved_run
     from hoil.experiments.fidelity import normalised_return
 
-    saved = load_saved_run(folder)
+    saved, recorded = load_saved_run(folder), _metrics(folder)
     rollouts: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
     rows: list[str] = []
     for reference in references:
-        run, label, check_row = rebuilt_labeller(folder, saved, reference)
+        run, label, check_row = rebuilt_labeller(folder, saved, recorded, reference)
         if rollouts is None:  # the same episodes for every labeller
             rollouts = roll_out_policies(run, saved, episodes, seed, max_steps)
         rows.append(check_row)
@@ -125,17 +125,19 @@ def profile_run(
                 f"| {p['d1_expert_share']:.3f} | {p['share_H']:.3f} | {p['share_O']:.3f} "
                 f"| {p['share_N']:.3f} |"
             )
-        recorded = _metrics(folder)
         queried = [float(r["queries/labelled_H"]) for r in recorded if r.get("queries/labelled_H")]
         if queried and run.config.data.reference == saved.config.data.reference:  # its own D_w1
             rows.append(f"| {label} | queried (training) | | | | | {np.mean(queried):.3f} | | |")
     return run.split.name, rows
 
 
-def rebuilt_labeller(folder: Path, saved: Any, reference: int | None) -> tuple[Any, str, str]:
+def rebuilt_labeller(
+    folder: Path, saved: Any, recorded: list[dict[str, str]], reference: int | None
+) -> tuple[Any, str, str]:
     """``(run, label, check row)``: the run's setup rebuilt from its config (with
     ``reference``, under that ``data.reference``); its D_w1 and g1 label. The check
-    row sets the rebuilt D_w1's accuracies beside those in the run's first metrics row."""
+    row sets the rebuilt D_w1's accuracies beside those in the run's first row of
+    ``recorded`` (its metrics.csv)."""
     from hoil.errors import HoilError
     from hoil.experiments.run.run import Run
 
@@ -144,7 +146,7 @@ def rebuilt_labeller(folder: Path, saved: Any, reference: int | None) -> tuple[A
         c = replace(c, data=replace(c.data, reference=reference))
     run = Run(c, folder, log=lambda line: None)
     run.build()  # writes nothing; D_w1 and g1 from the run's own setup
-    recorded, rebuilt = _metrics(folder), run.method.metrics()
+    rebuilt = run.method.metrics()
     if "d1/accuracy_expert_side" not in rebuilt or "queries/labelled_H" not in recorded[-1]:
         raise HoilError(f"{folder}: a run of {c.method}, which has no D_w1 and g1 to label with")
     check = (
