@@ -3,7 +3,8 @@
 A restructure of the algorithms must not move a number: this test replays a
 short Hopper run of every registered method and compares its ``metrics.csv``
 (all but the wall-time columns) with the rows in ``tests/pinned/metrics.json``,
-recorded before the restructure.
+recorded before the restructure (the pinned columns: a column added later moves
+no pinned number).
 
 Exactness is a same-machine promise (same CPU, thread count and package
 versions): on another machine floating point differs and Hopper amplifies it,
@@ -111,7 +112,11 @@ def test_short_runs_repeat_the_pinned_metrics(
         for entry in machines:
             torch.set_num_threads(entry["fingerprint"].get("torch_threads") or threads)
             if entry["fingerprint"] == fingerprint() and method in entry["runs"]:
-                assert short_run(method, tmp_path, monkeypatch) == entry["runs"][method]
+                pinned = entry["runs"][method]
+                rows = short_run(method, tmp_path, monkeypatch)
+                # a column added since the pins (policy/entropy) moves no pinned number
+                assert [{k: row.get(k) for k in pin} for row, pin in zip(rows, pinned)] == pinned
+                assert len(rows) == len(pinned)
                 return
         pinned = [m["fingerprint"] for m in machines]
         pytest.skip(f"pinned on other machines or versions ({pinned}): exact repeats are a "

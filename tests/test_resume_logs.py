@@ -1,7 +1,8 @@
 """Resume keeps every log whole; a refused resume, or a refused command, changes no file.
 
 - SB3's ``sb3/progress.csv`` of a killed-and-resumed run equals the uninterrupted
-  run's, row for row (less the wall-time columns);
+  run's, row for row (less the wall-time columns), and each metrics row carries
+  the policy's entropy from it;
 - a resume of a finished run changes no file;
 - a corrupt checkpoint, or a resume under another torch thread count, is refused
   with one line and changes no file;
@@ -122,6 +123,22 @@ def test_a_killed_and_resumed_run_keeps_sb3s_log_row_for_row(
         scalars.append({tag: [(e.step, e.value) for e in events.Scalars(tag)]
                         for tag in events.Tags()["scalars"] if tag not in WALL_TIME})  # fmt: skip
     assert scalars[0] == scalars[1] and "train/loss" in scalars[0]
+
+
+def test_each_evaluation_row_carries_the_entropy_of_the_segments_last_update(
+    world: dict[str, Path],
+) -> None:
+    """``policy/entropy`` is minus SB3's ``train/entropy_loss`` of the segment's last
+    PPO update; segment 0's is written to ``progress.csv`` with segment 1's first
+    rollout (rows: rollout 1, rollout 2, evaluation 0, rollout 3, ...)."""
+    with open(world["whole"] / "metrics.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    progress = _progress_rows(world["whole"])
+    assert progress[2]["eval/return_mean"] and not progress[3]["eval/return_mean"]
+    first = float(rows[0]["policy/entropy"])
+    assert first == pytest.approx(-float(progress[3]["train/entropy_loss"]), rel=1e-9)
+    assert first != pytest.approx(-float(progress[1]["train/entropy_loss"]), rel=1e-9)
+    assert np.isfinite(float(rows[1]["policy/entropy"]))
 
 
 def test_a_linear_learning_rate_reaches_zero_at_the_runs_end_across_segments(

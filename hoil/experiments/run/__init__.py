@@ -13,7 +13,8 @@ Run folder::
 
     config.json       the resolved config, versions, command (and ``extended``:
                       each extension of the run to more steps)
-    metrics.csv       one row per segment: step, evaluation, oracle, method numbers
+    metrics.csv       one row per segment: step, evaluation, pi_2's entropy, oracle,
+                      method numbers
     sb3/              SB3's logger output (progress.csv; TensorBoard if installed)
     checkpoint/       the latest complete checkpoint; state.json is written last
     policy.zip        the final policy (``stable_baselines3.PPO.load`` reads it)

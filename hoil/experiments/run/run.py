@@ -357,6 +357,15 @@ class Run:
             row.update(self._off_support)
         return row
 
+    def _policy_entropy(self) -> dict[str, float]:
+        """``policy/entropy``: the entropy of pi_2's action distribution in nats, as the
+        segment's last PPO update measured it on its minibatches (SB3's pending
+        ``train/entropy_loss`` is minus it, and a checkpoint keeps it, so a resumed run
+        writes the same). How much the learner still explores: a warm-started policy
+        starts with less of it than a fresh one. Empty before any update."""
+        loss = self.model.logger.name_to_value.get("train/entropy_loss")
+        return {} if loss is None else {"policy/entropy": -float(loss)}
+
     def _write_metrics(self, rows: list[dict[str, Any]]) -> None:
         columns = list(dict.fromkeys(k for row in rows for k in row))
         text = io.StringIO()
@@ -469,6 +478,7 @@ class Run:
             row = {
                 "step": self.model.num_timesteps,
                 **self._evaluate(),
+                **self._policy_entropy(),
                 **self.context.oracle.metrics(),
                 **self.method.metrics(),
                 "time/wall_s": round(wall_before + time.monotonic() - started, 1),
