@@ -114,9 +114,10 @@ def test_short_runs_repeat_the_pinned_metrics(
             if entry["fingerprint"] == fingerprint() and method in entry["runs"]:
                 pinned = entry["runs"][method]
                 rows = short_run(method, tmp_path, monkeypatch)
-                # a column added since the pins (policy/entropy) moves no pinned number
-                assert [{k: row.get(k) for k in pin} for row, pin in zip(rows, pinned)] == pinned
                 assert len(rows) == len(pinned)
+                # a column added since the pins (policy/entropy) moves no pinned number
+                mine = [{k: row.get(k) for k in pin} for row, pin in zip(rows, pinned, strict=True)]
+                assert mine == pinned
                 return
         pinned = [m["fingerprint"] for m in machines]
         pytest.skip(f"pinned on other machines or versions ({pinned}): exact repeats are a "
