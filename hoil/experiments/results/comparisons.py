@@ -85,8 +85,9 @@ def compare_cells(
     ``p_low`` and ``p_high``; ``reps`` bootstrap resamples, seeded. An empty list if
     ``method`` has no scores."""
     import numpy as np
-    from rliable import metrics
 
+    from hoil.experiments.results.aggregates import iqm as iqm_of
+    from hoil.experiments.results.aggregates import probability_of_improvement
     from hoil.experiments.results.intervals import interval_estimates
 
     baselines = _baselines() - {method}
@@ -98,10 +99,10 @@ def compare_cells(
         ours = by_method[method]
         pairs = {name: [ours, theirs] for name, theirs in by_method.items() if name != method}
         iqm, iqm_ci = interval_estimates(
-            dict(by_method), lambda x: np.array([metrics.aggregate_iqm(x)]), reps, seed
+            dict(by_method), lambda x: np.array([iqm_of(x)]), reps, seed
         )
         p, p_ci = (
-            interval_estimates(pairs, metrics.probability_of_improvement, reps, seed)
+            interval_estimates(pairs, probability_of_improvement, reps, seed)
             if pairs
             else ({}, {})
         )

@@ -59,6 +59,7 @@ def score_table(
     import numpy as np
     from rliable import metrics
 
+    from hoil.experiments.results.aggregates import iqm
     from hoil.experiments.results.comparisons import cells_from_runs
     from hoil.experiments.results.intervals import interval_estimates
 
@@ -73,7 +74,7 @@ def score_table(
         matrix = np.array([[tasks[env][i] for env in envs] for i in range(n_runs)])
 
         def aggregates(x: np.ndarray) -> np.ndarray:
-            return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)])
+            return np.array([iqm(x), metrics.aggregate_mean(x)])
 
         point, interval = interval_estimates({"a": matrix}, aggregates, reps, seed)
         rows.append(
