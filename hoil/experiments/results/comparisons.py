@@ -102,9 +102,7 @@ def compare_cells(
             dict(by_method), lambda x: np.array([iqm_of(x)]), reps, seed
         )
         p, p_ci = (
-            interval_estimates(pairs, probability_of_improvement, reps, seed)
-            if pairs
-            else ({}, {})
+            interval_estimates(pairs, probability_of_improvement, reps, seed) if pairs else ({}, {})
         )
         cell = []
         for name, scores in by_method.items():
