@@ -23,8 +23,6 @@ def iqm(scores: np.ndarray) -> float:
     flat = np.asarray(scores).ravel()
     low = int(0.25 * flat.size)
     high = flat.size - low
-    if low > high:  # pragma: no cover - trim_mean's own guard; 0.25 never reaches it
-        raise ValueError("proportion too big")
     return float(np.mean(np.partition(flat, (low, high - 1))[low:high]))
 
 
