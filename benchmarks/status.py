@@ -41,6 +41,7 @@ ROOT = Path(__file__).resolve().parent.parent
 FIDELITY = (
     ("length_mean", "length", ".0f"),
     ("forward_distance", "x (m)", ".2f"),
+    ("target_distance", "target (m)", ".3f"),
     ("expert_action_error", "action error", ".3f"),
     ("queries_used", "queries", ",.0f"),
 )
@@ -75,7 +76,8 @@ def _fmt(value: float, spec: str) -> str:
 def references(env: str, expert: str) -> dict[str, tuple[float, str]]:
     """The card's reference policies on the normalised scale of ``expert`` (0 random,
     1 the expert whose demonstrations the runs used), each with what it does (episode
-    length, x distance) where the card records it: stand still, pi_1 and the expert."""
+    length, x distance, target distance) where the card records it: stand still, pi_1
+    and the expert."""
     from hoil.splits.registry import base_split_name
     from hoil.zoo.shipped import read_card, reference_returns
 
@@ -98,6 +100,8 @@ def references(env: str, expert: str) -> dict[str, tuple[float, str]]:
         does = [f"{entry['length_mean']:.0f} steps"] if "length_mean" in entry else []
         if "forward_distance_mean" in entry:
             does.append(f"{entry['forward_distance_mean']:.2f} m")
+        if "target_distance_mean" in entry:
+            does.append(f"{entry['target_distance_mean']:.3f} m from the target")
         score = (entry["return_mean"] - low) / (high - low)
         out[name] = score, (f" ({', '.join(does)})" if does else "")
     return out
@@ -130,19 +134,21 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
         runs = _runs_of(rows, env, budget, demos)
         experts = {r.get("expert", "expert") for r in runs}
         refs = references(env, experts.pop()) if len(experts) == 1 else {}
-        head = " | ".join(label for _, label, _ in FIDELITY)
+        # the fidelity columns this cell's runs logged (x distance on locomotion, ...)
+        columns = [c for c in FIDELITY if any(x.get(c[0]) is not None for x in runs)]
+        head = " | ".join(label for _, label, _ in columns)
         lines += [
             f"**{env}**, budget {budget:g}, {demos} demonstrations",
             "",
             f"| method | runs | IQM | 95% CI | P(iwre > it) | {head} | stand still |",
-            "|" + " --- |" * (6 + len(FIDELITY)),
+            "|" + " --- |" * (6 + len(columns)),
         ]
         for r in cell:
             mine = [x for x in runs if x["method"] == r["method"]]
             tag = " (best baseline)" if r["best_baseline"] else (
                 " (true reward)" if r["true_reward"] else "")  # fmt: skip
             p = f"{r['p_improvement']:.2f}" if "p_improvement" in r else "-"
-            fidelity = " | ".join(_fmt(_mean(mine, k), spec) for k, _, spec in FIDELITY)
+            fidelity = " | ".join(_fmt(_mean(mine, k), spec) for k, _, spec in columns)
             lines.append(
                 f"| {r['method']}{tag} | {r['runs']} | {r['iqm']:.3f} "
                 f"| [{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] | {p} | {fidelity} "

@@ -1,4 +1,5 @@
-"""The evaluation's fidelity metrics: lengths, forward distance, expert-action error."""
+"""The evaluation's fidelity metrics: lengths, forward and target distance,
+expert-action error."""
 
 from __future__ import annotations
 
@@ -57,12 +58,46 @@ def test_reacher_has_no_forward_distance_and_discrete_actions_count_disagreement
         lambda obs, rng: np.zeros((len(obs), 2), np.float32), "Reacher", 1, 0, max_steps=20
     )
     assert "eval/forward_distance" not in reacher and "eval/expert_action_error" not in reacher
+    assert 0.0 < reacher["eval/target_distance"] < 0.5  # the arm is 0.21 m, the target near
     expert = ZooPolicy.load(policy_path("Qbert-v5", "expert"))
     row = evaluate_fidelity(
         lambda obs, rng: np.zeros(len(obs), np.int64), "Qbert", 1, 0, max_steps=50, expert=expert
     )
     assert 0.0 <= row["eval/expert_action_error"] <= 1.0
-    assert "eval/forward_distance" not in row
+    assert "eval/forward_distance" not in row and "eval/target_distance" not in row
+
+
+def test_the_target_distance_is_the_one_reachers_observation_and_reward_use() -> None:
+    """The privileged measure agrees with what the env itself shows and pays: its
+    observation's fingertip-target offset (``obs[8:10]``; the bodies share a height)
+    and its distance reward (weight 1)."""
+    import gymnasium as gym
+
+    from hoil.zoo.acting import is_locomotion, is_reaching, target_distance
+
+    env = gym.make("Reacher-v5")
+    obs, _ = env.reset(seed=3)
+    assert is_reaching(env) and not is_locomotion(env)
+    assert target_distance(env) == pytest.approx(float(np.linalg.norm(obs[8:10])), abs=1e-12)
+    for _ in range(5):
+        obs, _, _, _, info = env.step(np.array([0.5, -0.3], np.float32))
+        assert target_distance(env) == pytest.approx(-info["reward_dist"], abs=1e-12)
+    env.close()
+    hopper = gym.make("Hopper-v5")
+    assert not is_reaching(hopper) and is_locomotion(hopper)
+    hopper.close()
+
+
+def test_the_expert_ends_near_the_target_and_standing_still_where_it_started() -> None:
+    """Reacher's card: what the target distance tells apart that the normalised return
+    blurs (standing still earns 0.83, pi_1 0.38)."""
+    from hoil.zoo.shipped import read_card
+
+    card = read_card("Reacher-v5")
+    still = card["references"]["stand_still"]["target_distance_mean"]
+    policies = card["policies"]
+    assert policies["expert"]["target_distance_mean"] < 0.25 * still
+    assert policies["pi1"]["target_distance_mean"] > 2 * policies["expert"]["target_distance_mean"]
 
 
 def test_stands_still_is_survival_without_distance() -> None:

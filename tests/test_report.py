@@ -152,8 +152,9 @@ def test_report_writes_figures_and_tables(sweep: Path) -> None:
         assert f"]({png})" in report
     # the references beside the table: Hopper's stand-still earns the alive bonus
     assert re.search(r"\| Hopper-v5 \| stand still \(PD hold of the start pose\) \| 99\d\.\d "
-                     r"\| 0\.2\d\d \| 1000 \| -?0\.0\d \|", report), report  # fmt: skip
-    assert "| length | x distance (m) | expert-action error |" in report
+                     r"\| 0\.2\d\d \| 1000 \| -?0\.0\d \| - \|", report), report  # fmt: skip
+    # the fixture's runs log no fidelity numbers: no empty columns for them
+    assert "| length |" not in report.split("## References")[0]
 
 
 def test_scores_json_has_one_row_per_finished_run(sweep: Path) -> None:
@@ -163,7 +164,8 @@ def test_scores_json_has_one_row_per_finished_run(sweep: Path) -> None:
     assert len(rows) == len(finished) > 0
     keys = {"env", "method", "budget_ratio", "demos", "seed", "steps", "final_normalised",
             "final_return", "last5_normalised", "peak_normalised", "length_mean",
-            "forward_distance", "expert_action_error", "queries_used", "stands_still",
+            "forward_distance", "target_distance", "expert_action_error", "queries_used",
+            "stands_still",
             "expert", "revision"}  # fmt: skip
     assert all(set(row) == keys for row in rows)
     by_cell = {(r["env"], r["method"], r["budget_ratio"], r["demos"], r["seed"]) for r in rows}
@@ -211,7 +213,9 @@ def test_the_cells_table_counts_the_runs_that_stand_still(tmp_path: Path) -> Non
                   {"eval/return_mean": 1.0, "eval/normalised": 0.1,
                    "eval/length_mean": length, "eval/forward_distance": distance})  # fmt: skip
     assert main(["report", str(tmp_path), "--reps", "100"]) == 0
-    assert "| 1 of 3 |" in (tmp_path / "report.md").read_text()  # the first run only
+    report = (tmp_path / "report.md").read_text()
+    assert "| 1 of 3 |" in report  # the first run only
+    assert "| length | x distance (m) | stand still (runs) |" in report  # what they logged
     rows = json.loads((tmp_path / "scores.json").read_text())
     assert [r["stands_still"] for r in sorted(rows, key=lambda r: r["seed"])] == [
         True,

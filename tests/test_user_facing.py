@@ -267,6 +267,7 @@ def test_zoo_references_write_into_the_cache_unless_asked(tmp_path, monkeypatch,
     for role in ("random", "expert", "pi1", "paper"):  # what each card policy does
         assert card["policies"][role]["length_mean"] == 50  # Reacher's episodes: 50 steps
         assert "forward_distance_mean" not in card["policies"][role]  # not locomotion
+        assert 0 < card["policies"][role]["target_distance_mean"] < 0.5  # a reaching env
     assert "--into package" in capsys.readouterr().out
 
 

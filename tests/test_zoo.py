@@ -401,6 +401,9 @@ def test_a_new_export_takes_over_the_reference_measured_on_the_same_terms(
     # other episodes: measured again
     assert references.reusable_reference(third, {**third, "episodes": 3}) is None
     assert references.reusable_reference(None, third) is None
+    # an entry without a behaviour mean the env measures now: measured again
+    assert references.reusable_reference(third, third, ["forward_distance_mean"]) is not None
+    assert references.reusable_reference(third, third, ["target_distance_mean"]) is None
 
 
 @pytest.mark.skipif(not BF16, reason="this CPU has no bfloat16 units")

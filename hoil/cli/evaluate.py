@@ -59,6 +59,8 @@ def _cmd_eval(args: argparse.Namespace) -> None:
     lines.append(f"  length              {row['eval/length_mean']:.1f} steps")
     if "eval/forward_distance" in row:
         lines.append(f"  forward distance    {row['eval/forward_distance']:.2f} m")
+    if "eval/target_distance" in row:
+        lines.append(f"  target distance     {row['eval/target_distance']:.3f} m (at the end)")
     lines.append(f"  expert-action error {row['eval/expert_action_error']:.3f}")
     if args.video:
         path = record_video(saved, args.run / "video", greedy, args.max_steps)

@@ -160,6 +160,11 @@ def _cmd_zoo_references(args: argparse.Namespace) -> None:
                 if "forward_distance_mean" in still
                 else ""
             )
+            + (
+                f", target {still['target_distance_mean']:.3f} m away at the end"
+                if "target_distance_mean" in still
+                else ""
+            )
         )
     _where(into)
 

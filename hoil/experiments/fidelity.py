@@ -9,6 +9,10 @@ evaluation reports, beside the true return (learner view, seeds from
 - ``eval/forward_distance``: the x distance the body travelled per episode
   (the locomotion envs, those whose reward has a forward term; absent for
   Reacher and Atari);
+- ``eval/target_distance``: the fingertip's distance to the target at the
+  episode's end (Reacher: holding still keeps the start's distance, about
+  0.2 m, and earns 0.83 of the expert's normalised score with no control cost,
+  so the return alone cannot say whether a policy reaches);
 - ``eval/expert_action_error``: on the learner's own visited states, how far
   its action is from the expert's action there, the expert acting on what it
   was trained on (the full state on MuJoCo): the mean over steps and action
@@ -32,11 +36,17 @@ import numpy as np
 from hoil.envs.views import LEARNER, make_paired_env
 from hoil.errors import HoilError
 from hoil.splits import IndexSplit, Split, load_split
-from hoil.zoo.acting import is_locomotion, x_position
+from hoil.zoo.acting import BehaviourRecord, behaviour_probe
 from hoil.zoo.policy import ZooPolicy
 
 Actor = Callable[[np.ndarray, np.random.Generator], np.ndarray]
 """``(raw O_L observations (n, *O_L), rng) -> actions (n, *A)``."""
+
+BEHAVIOUR_METRICS = {
+    "distances": "eval/forward_distance",
+    "target_distances": "eval/target_distance",
+}
+""":func:`~hoil.zoo.acting.behaviour_probe`'s measures, and the row keys of their means."""
 
 
 def _action_error(learner: np.ndarray, expert: np.ndarray, discrete: bool) -> float:
@@ -61,7 +71,7 @@ def evaluate_fidelity(
     max_steps: int | None = None,
     expert: ZooPolicy | None = None,
 ) -> dict[str, float]:
-    """Returns, lengths, forward distances and the expert-action error of ``episodes``
+    """Returns, lengths, behaviour measures and the expert-action error of ``episodes``
     episodes of ``act``; the ``eval/`` metrics of a run's row (see the module docstring).
 
     ``expert``: the policy whose action each visited state is compared with
@@ -73,19 +83,17 @@ def evaluate_fidelity(
     include_state = isinstance(split, IndexSplit)
     returns = np.zeros(episodes)
     lengths = np.zeros(episodes, dtype=np.int64)
-    distances = np.zeros(episodes)
+    behaviour = BehaviourRecord(episodes)
     errors: list[float] = []
-    locomotion = False
     for i in range(episodes):
         env = make_paired_env(split, include_state=include_state)  # one per episode, as
         try:  # evaluate_episodes does: an episode's numbers do not depend on the others
             discrete = isinstance(env.action_space, gym.spaces.Discrete)
             box = env.action_space if isinstance(env.action_space, gym.spaces.Box) else None
-            locomotion = is_locomotion(env)
             rng = np.random.default_rng(seed + i)
             env.action_space.seed(seed + i)
             obs, _ = env.reset(seed=seed + i)
-            start = x_position(env) if locomotion else 0.0
+            probe = behaviour_probe(env)
             done = False
             while not done:
                 action = act(obs[LEARNER][None], rng)[0]
@@ -101,8 +109,7 @@ def evaluate_fidelity(
                 done = (
                     terminated or truncated or (max_steps is not None and lengths[i] >= max_steps)
                 )
-            if locomotion:
-                distances[i] = x_position(env) - start
+            behaviour.add(i, probe())
         finally:
             env.close()
     row: dict[str, float] = {
@@ -110,8 +117,9 @@ def evaluate_fidelity(
         "eval/return_std": float(returns.std()),
         "eval/length_mean": float(lengths.mean()),
     }
-    if locomotion:
-        row["eval/forward_distance"] = float(distances.mean())
+    for name, key in BEHAVIOUR_METRICS.items():
+        if name in behaviour.arrays:
+            row[key] = float(behaviour.arrays[name].mean())
     if expert is not None:
         row["eval/expert_action_error"] = float(np.mean(errors))
     return row

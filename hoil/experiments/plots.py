@@ -40,6 +40,7 @@ LABELS: dict[str, str] = {
     "eval/normalised": "normalised return",
     "eval/length_mean": "episode length",
     "eval/forward_distance": "x distance (m)",
+    "eval/target_distance": "fingertip-target distance at the end (m)",
     "eval/expert_action_error": "expert-action error",
     "oracle/queries_used": "queries used",
     "oracle/queries_allowed": "queries allowed",

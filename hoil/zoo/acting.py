@@ -45,6 +45,77 @@ def x_position(env: gym.Env) -> float:
     return float(env.unwrapped.data.qpos[0])  # type: ignore[attr-defined]
 
 
+REACHING_BODIES = ("fingertip", "target")
+"""The two bodies whose distance a reaching env's reward pays for (Reacher)."""
+
+
+def is_reaching(env: gym.Env) -> bool:
+    """Whether ``env`` pays a fingertip for its closeness to a target (Reacher): the
+    fingertip's distance to the target at an episode's end then says whether a policy
+    reached it, which its return alone does not (holding still costs no control and
+    earns 0.83 of Reacher's expert, normalised)."""
+    model = getattr(env.unwrapped, "model", None)
+    if model is None or not hasattr(env.unwrapped, "_reward_dist_weight"):
+        return False
+    try:
+        for body in REACHING_BODIES:
+            model.body(body)
+    except KeyError:
+        return False
+    return True
+
+
+def target_distance(env: gym.Env) -> float:
+    """The fingertip's distance to the target now (metres; reaching envs only): the
+    norm Reacher's distance reward is the negative of."""
+    unwrapped = env.unwrapped
+    fingertip, target = (unwrapped.get_body_com(b) for b in REACHING_BODIES)  # type: ignore[attr-defined]
+    return float(np.linalg.norm(fingertip - target))
+
+
+BEHAVIOUR_KEYS = {"distances": "forward_distance_mean", "target_distances": "target_distance_mean"}
+""":func:`run_episodes`' behaviour arrays, and the card entries that hold their means."""
+
+
+def behaviour_probe(env: gym.Env) -> Callable[[], dict[str, float]]:
+    """Call right after ``env``'s reset; the function it returns, called when the
+    episode ends, gives what the policy did in it, beside its return: ``distances``
+    (the x distance travelled, on locomotion envs) and ``target_distances`` (the
+    fingertip's distance to the target at the end, on reaching envs); ``{}`` on the
+    others (Atari). Reads the simulator, never a view: privileged, for measuring."""
+    measures: dict[str, Callable[[], float]] = {}
+    if is_locomotion(env):
+        start = x_position(env)
+        measures["distances"] = lambda: x_position(env) - start
+    if is_reaching(env):
+        measures["target_distances"] = lambda: target_distance(env)
+    return lambda: {name: measure() for name, measure in measures.items()}
+
+
+def behaviour_keys(split: str | Split) -> list[str]:
+    """The card keys of the behaviour means that ``split``'s env measures
+    (:data:`BEHAVIOUR_KEYS`' values): what a card entry must hold to be complete."""
+    env = make_acting_env(split, "learner")
+    try:
+        has = {"distances": is_locomotion(env), "target_distances": is_reaching(env)}
+    finally:
+        env.close()
+    return [key for name, key in BEHAVIOUR_KEYS.items() if has[name]]
+
+
+class BehaviourRecord:
+    """Per-episode :func:`behaviour_probe` measures of ``episodes`` episodes, each
+    array ``(episodes,)``, holding only the measures the env has."""
+
+    def __init__(self, episodes: int) -> None:
+        self.episodes = episodes
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def add(self, episode: int, measured: dict[str, float]) -> None:
+        for name, value in measured.items():
+            self.arrays.setdefault(name, np.zeros(self.episodes))[episode] = value
+
+
 def evaluate(
     actor: Actor,
     split: str | Split,
@@ -87,23 +158,21 @@ def run_episodes(
     seed: int,
     max_steps: int | None = None,
 ) -> dict[str, np.ndarray]:
-    """:func:`evaluate`'s episodes: ``returns``, ``lengths`` and, on locomotion envs,
-    ``distances`` (the x distance travelled), each ``(episodes,)``: what a policy
-    does, beside what it earns."""
+    """:func:`evaluate`'s episodes: ``returns``, ``lengths`` and the
+    :func:`behaviour_probe` arrays the env has (``distances``, ``target_distances``),
+    each ``(episodes,)``: what a policy does, beside what it earns."""
     if episodes < 1:
         raise HoilError(f"episodes must be >= 1, got {episodes}")
     returns = np.zeros(episodes)
     lengths = np.zeros(episodes, dtype=np.int64)
-    distances = np.zeros(episodes)
-    locomotion = False
+    behaviour = BehaviourRecord(episodes)
     for i in range(episodes):
         env = make_acting_env(split, acts_on)
         rng = np.random.default_rng(seed + i)
         try:
-            locomotion = is_locomotion(env)
             env.action_space.seed(seed + i)
             obs, _ = env.reset(seed=seed + i)
-            start = x_position(env) if locomotion else 0.0
+            probe = behaviour_probe(env)
             done = False
             while not done:
                 obs, reward, terminated, truncated, _ = env.step(actor(obs[None], rng)[0])
@@ -112,22 +181,20 @@ def run_episodes(
                 done = (
                     terminated or truncated or (max_steps is not None and lengths[i] >= max_steps)
                 )
-            if locomotion:
-                distances[i] = x_position(env) - start
+            behaviour.add(i, probe())
         finally:
             env.close()
-    out = {"returns": returns, "lengths": lengths}
-    if locomotion:
-        out["distances"] = distances
-    return out
+    return {"returns": returns, "lengths": lengths, **behaviour.arrays}
 
 
 def fidelity_entry(episodes: dict[str, np.ndarray]) -> dict[str, float]:
-    """A card's ``length_mean`` and (locomotion) ``forward_distance_mean`` from
+    """A card's ``length_mean`` and behaviour means (``forward_distance_mean`` on
+    locomotion envs, ``target_distance_mean`` on reaching ones) from
     :func:`run_episodes`' output."""
     entry = {"length_mean": float(episodes["lengths"].mean())}
-    if "distances" in episodes:
-        entry["forward_distance_mean"] = float(episodes["distances"].mean())
+    for name, key in BEHAVIOUR_KEYS.items():
+        if name in episodes:
+            entry[key] = float(episodes[name].mean())
     return entry
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,14 @@ import numpy as np
 from hoil.errors import HoilError
 from hoil.io import atomic_write_text
 from hoil.splits import AtariSplit, Split, load_split
-from hoil.zoo.acting import is_locomotion, make_acting_env, x_position
+from hoil.zoo.acting import (
+    BehaviourRecord,
+    behaviour_keys,
+    behaviour_probe,
+    fidelity_entry,
+    make_acting_env,
+    run_episodes,
+)
 
 GAINS = tuple(itertools.product((0.0, 0.5, 1.0, 2.0, 5.0, 10.0), (0.0, 0.05, 0.1, 0.5)))
 """``(kp, kd)`` pairs tried, in action units per radian and per radian/s."""
@@ -48,21 +56,21 @@ def stand_still_episodes(
     max_steps: int | None = None,
 ) -> dict[str, np.ndarray]:
     """``episodes`` episodes of the stand-still policy (see the module docstring):
-    ``returns``, ``lengths`` and, on locomotion envs, ``distances`` (x travelled),
-    each ``(episodes,)``. Episode ``i`` resets with ``seed + i``."""
+    ``returns``, ``lengths`` and the env's behaviour arrays (``distances`` on
+    locomotion envs, ``target_distances`` on reaching ones; see
+    :func:`~hoil.zoo.acting.behaviour_probe`), each ``(episodes,)``. Episode ``i``
+    resets with ``seed + i``."""
     split = load_split(split)
     kp, kd = gains
     out = {"returns": np.zeros(episodes), "lengths": np.zeros(episodes, dtype=np.int64)}
-    distances = np.zeros(episodes)
-    locomotion = False
+    behaviour = BehaviourRecord(episodes)
     for i in range(episodes):
         env = make_acting_env(split, "learner")
         try:
             env.action_space.seed(seed + i)
             env.reset(seed=seed + i)
             act = _no_op(env) if isinstance(split, AtariSplit) else _pose_holder(env, kp, kd)
-            locomotion = is_locomotion(env)
-            start = x_position(env) if locomotion else 0.0
+            probe = behaviour_probe(env)
             done = False
             while not done:
                 _, reward, terminated, truncated, _ = env.step(act())
@@ -73,13 +81,10 @@ def stand_still_episodes(
                     or truncated
                     or (max_steps is not None and out["lengths"][i] >= max_steps)
                 )
-            if locomotion:
-                distances[i] = x_position(env) - start
+            behaviour.add(i, probe())
         finally:
             env.close()
-    if locomotion:
-        out["distances"] = distances
-    return out
+    return {**out, **behaviour.arrays}
 
 
 def _no_op(env: gym.Env) -> Any:
@@ -131,10 +136,8 @@ def stand_still_reference(
         "return_mean": float(e["returns"].mean()),
         "return_std": float(e["returns"].std()),
         "returns": [round(float(r), 6) for r in e["returns"]],
-        "length_mean": float(e["lengths"].mean()),
+        **fidelity_entry(e),
     }
-    if "distances" in e:
-        entry["forward_distance_mean"] = float(e["distances"].mean())
     return entry
 
 
@@ -142,9 +145,12 @@ ENV_PACKAGES = ("gymnasium", "mujoco", "ale-py")
 """The packages whose versions decide an env's dynamics, hence a reference's episodes."""
 
 
-def reusable_reference(previous: dict[str, Any] | None, card: dict[str, Any]) -> dict | None:
+def reusable_reference(
+    previous: dict[str, Any] | None, card: dict[str, Any], required: Sequence[str] = ()
+) -> dict | None:
     """``previous`` card's stand-still entry where it was measured on ``card``'s terms
-    (the env, the episodes and their seed, the env packages' versions), else ``None``.
+    (the env, the episodes and their seed, the env packages' versions) and holds every
+    key in ``required`` (the env's behaviour means), else ``None``.
 
     The reference depends on the env alone, not on the card's policies: a new
     export of a card takes it over instead of measuring it again (ChopperCommand's
@@ -160,7 +166,8 @@ def reusable_reference(previous: dict[str, Any] | None, card: dict[str, Any]) ->
     )
     was, now = previous.get("versions", {}), card.get("versions", {})
     same_versions = all(was.get(name) == now.get(name) for name in ENV_PACKAGES)
-    if not (same_env and same_episodes and same_versions):
+    complete = all(key in entry for key in required)
+    if not (same_env and same_episodes and same_versions and complete):
         return None
     return {**entry, "measured_on": entry.get("measured_on", previous.get("date"))}
 
@@ -172,8 +179,8 @@ def add_references(
     returns the card. The card's own episodes, seed and evaluation cap are used.
     ``previous`` (the card this one replaces) lends its stand-still entry where
     :func:`reusable_reference` allows; the normalised score is recomputed on the new
-    card's scale. The policies' lengths and distances are measured where the card
-    lacks them (an export records them as it measures the returns)."""
+    card's scale. The policies' lengths and behaviour means are measured where the
+    card lacks them (an export records them as it measures the returns)."""
     from hoil.zoo.export import ATARI_EVAL_MAX_STEPS, EXPORT_SEED
     from hoil.zoo.shipped import zoo_dir
 
@@ -185,14 +192,16 @@ def add_references(
         raise HoilError(f"{path}: no readable zoo card ({err})") from None
     max_steps = ATARI_EVAL_MAX_STEPS if isinstance(split, AtariSplit) else None
     episodes, seed = int(card.get("episodes", 50)), int(card.get("eval_seed", EXPORT_SEED))
-    entry = reusable_reference(previous, card) or stand_still_reference(
+    required = behaviour_keys(split)
+    entry = reusable_reference(previous, card, required) or stand_still_reference(
         split, episodes, seed, max_steps
     )
     policies = card["policies"]
     low, high = policies["random"]["return_mean"], policies["expert"]["return_mean"]
     entry["normalised"] = round((entry["return_mean"] - low) / (high - low), 4)
     card["references"] = {**card.get("references", {}), "stand_still": entry}
-    for role, measured in _policy_fidelity(split, card, path.parent, episodes, seed, max_steps):
+    found = _policy_fidelity(split, card, path.parent, episodes, seed, max_steps, required)
+    for role, measured in found:
         policies[role].update(measured)
     atomic_write_text(path, json.dumps(card, indent=2) + "\n")
     return card
@@ -200,18 +209,19 @@ def add_references(
 
 def _policy_fidelity(
     split: Split, card: dict[str, Any], folder: Path, episodes: int, seed: int,
-    max_steps: int | None,
+    max_steps: int | None, required: Sequence[str] = (),
 ) -> list[tuple[str, dict[str, float]]]:  # fmt: skip
-    """Each card policy's episode length and x distance on the card's episodes
-    (``random`` and every role with its ``.npz`` in ``folder``), acting as the card's
-    returns were measured: what the expert's 1 and pi_1's score look like."""
-    from hoil.zoo.acting import fidelity_entry, run_episodes
+    """Each card policy's episode length and behaviour means on the card's episodes
+    (``random`` and every role with its ``.npz`` in ``folder``) where its entry lacks
+    the length or a key in ``required``, acting as the card's returns were measured:
+    what the expert's 1 and pi_1's score look like."""
     from hoil.zoo.export import role_actor
 
     measured = []
     for role, entry in card["policies"].items():
         shipped = role == "random" or (folder / f"{role}.npz").is_file()
-        if "length_mean" in entry or not shipped:
+        complete = all(key in entry for key in ("length_mean", *required))
+        if complete or not shipped:
             continue
         actor, acts_on = role_actor(split, folder, role)
         measured.append(

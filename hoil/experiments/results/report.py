@@ -104,9 +104,11 @@ def write_report(
         comparisons_markdown(against, method, reps),
         "## Final results per cell",
         "",
-        "Means over seeds of the final evaluation. Length, x distance and expert-action "
-        "error say what a policy does: a score earned by standing still has the stand-still "
-        "reference's length and no distance (references below).",
+        "Means over seeds of the final evaluation. Length, x distance, target distance "
+        "(Reacher: the fingertip's at the episode's end) and expert-action error say what a "
+        "policy does: a score earned by standing still has the stand-still reference's "
+        "length and no distance, or on Reacher its distance to the target "
+        "(references below).",
         "",
         cells_markdown(results),
         "## References (zoo cards)",

@@ -129,14 +129,20 @@ def _number(value: float, spec: str = ".3f") -> str:
 FIDELITY = (
     ("eval/length_mean", "length", ".0f"),
     ("eval/forward_distance", "x distance (m)", ".2f"),
+    ("eval/target_distance", "target distance (m)", ".3f"),
     ("eval/expert_action_error", "expert-action error", ".3f"),
 )
 """The evaluation's fidelity columns (:mod:`hoil.experiments.fidelity`), as the
 tables name and format them."""
 
 
+def _last(run: RunResult, key: str) -> float:
+    """``key`` in the run's last row (``nan`` where not logged)."""
+    return run.rows[-1].get(key, math.nan) if run.rows else math.nan
+
+
 def _mean_of(runs: Sequence[RunResult], key: str) -> float:
-    values = [r.rows[-1].get(key, math.nan) for r in runs]
+    values = [_last(r, key) for r in runs]
     return statistics.fmean(values) if values else math.nan
 
 
@@ -158,16 +164,18 @@ def late_and_peak(run: RunResult, key: str = "eval/normalised") -> tuple[float, 
 def cells_markdown(results: Sequence[RunResult]) -> str:
     """Per cell group: seeds, final return (mean, min - max), normalised score, the
     last evaluations' and the peak's normalised score (:func:`late_and_peak`), the
-    fidelity columns (episode length, x distance, expert-action error), queries used
+    fidelity columns that some run logged (episode length, x distance, target distance,
+    expert-action error), queries used
     and wall minutes; all means over seeds."""
+    logged = [c for c in FIDELITY if any(not math.isnan(_last(r, c[0])) for r in results)]
     names = ["env", "method", "budget", "demos", "seeds", "final return (mean)", "min - max",
              "normalised (mean)", f"last {LATE_EVALUATIONS} / peak (mean)",
-             *(name for _, name, _ in FIDELITY), "stand still (runs)",
+             *(name for _, name, _ in logged), "stand still (runs)",
              "queries used (mean)", "wall min (mean)"]  # fmt: skip
     lines = ["| " + " | ".join(names) + " |", "|" + " --- |" * len(names)]
     for (env, method, budget, demos), runs in group_by(results).items():
         returns = [r.final("eval/return_mean") for r in runs]
-        fidelity = " | ".join(_number(_mean_of(runs, k), spec) for k, _, spec in FIDELITY)
+        fidelity = " | ".join(_number(_mean_of(runs, k), spec) for k, _, spec in logged)
         wall = _mean_of(runs, "time/wall_s") / 60
         ends = [late_and_peak(r) for r in runs]
         late, peak = (statistics.fmean(end[i] for end in ends) for i in (0, 1))
@@ -204,9 +212,10 @@ def standing_count(flags: Sequence[bool | None]) -> str:
 
 def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",)) -> str:
     """Per env, the card's references: random, stand still and the card's policies
-    (return, length, x distance), each normalised against every expert in ``experts``
-    (the card roles whose demonstrations the runs used: ``expert``, ``paper``), so that
-    a table's scores can be read against what a policy doing nothing earns."""
+    (return, length, x distance, target distance), each normalised against every expert
+    in ``experts`` (the card roles whose demonstrations the runs used: ``expert``,
+    ``paper``), so that a table's scores can be read against what a policy doing
+    nothing earns."""
     from hoil.errors import HoilError
     from hoil.splits.registry import base_split_name
     from hoil.zoo.shipped import read_card
@@ -214,7 +223,8 @@ def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",
     names = {"expert": "strong expert", "paper": "paper-strength expert"}
     scales = [e for e in dict.fromkeys(experts) if e in names] or ["expert"]
     normalised = [f"normalised ({names[e]})" for e in scales]
-    header = ["env", "reference", "return", *normalised, "length", "x distance (m)"]
+    header = ["env", "reference", "return", *normalised, "length", "x distance (m)",
+              "target distance (m)"]  # fmt: skip
     lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for env in envs:
         try:
@@ -238,7 +248,8 @@ def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",
             lines.append(
                 f"| {env} | {name} | {ret:.1f} | {' | '.join(scores)} "
                 f"| {_number(entry.get('length_mean', math.nan), '.0f')} "
-                f"| {_number(entry.get('forward_distance_mean', math.nan), '.2f')} |"
+                f"| {_number(entry.get('forward_distance_mean', math.nan), '.2f')} "
+                f"| {_number(entry.get('target_distance_mean', math.nan), '.3f')} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -272,6 +283,7 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
             "peak_normalised": number(peak),
             "length_mean": final(r, "eval/length_mean"),
             "forward_distance": final(r, "eval/forward_distance"),
+            "target_distance": final(r, "eval/target_distance"),
             "expert_action_error": final(r, "eval/expert_action_error"),
             "queries_used": final(r, "oracle/queries_used"),
             "stands_still": _stands_still(r),
