@@ -8,7 +8,8 @@ one section of the block between the README's ``<!-- results:begin -->`` and
 ``<!-- results:end -->`` markers: per env, budget and number of demonstrations,
 each method's IQM of the final normalised return with its 95% bootstrap CI,
 rliable's probability that IWRE ends above it, and the means of what the
-policies do (episode length, x distance, expert-action error, queries used, and
+policies do (episode length, x distance, target distance on Reacher,
+expert-action error, queries used: the columns some run of the cell logged; and
 how many runs stand still: last 80% of the stand-still length, travel under 10%
 of the expert's distance),
 with the references (stand still, pi_1, random, the expert) on the same scale.
@@ -136,24 +137,24 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
         refs = references(env, experts.pop()) if len(experts) == 1 else {}
         # the fidelity columns this cell's runs logged (x distance on locomotion, ...)
         columns = [c for c in FIDELITY if any(x.get(c[0]) is not None for x in runs)]
-        head = " | ".join(label for _, label, _ in columns)
+        header = ["method", "runs", "IQM", "95% CI", "P(iwre > it)",
+                  *(label for _, label, _ in columns), "stand still"]  # fmt: skip
         lines += [
             f"**{env}**, budget {budget:g}, {demos} demonstrations",
             "",
-            f"| method | runs | IQM | 95% CI | P(iwre > it) | {head} | stand still |",
-            "|" + " --- |" * (6 + len(columns)),
+            "| " + " | ".join(header) + " |",
+            "|" + " --- |" * len(header),
         ]
         for r in cell:
             mine = [x for x in runs if x["method"] == r["method"]]
             tag = " (best baseline)" if r["best_baseline"] else (
                 " (true reward)" if r["true_reward"] else "")  # fmt: skip
             p = f"{r['p_improvement']:.2f}" if "p_improvement" in r else "-"
-            fidelity = " | ".join(_fmt(_mean(mine, k), spec) for k, _, spec in columns)
-            lines.append(
-                f"| {r['method']}{tag} | {r['runs']} | {r['iqm']:.3f} "
-                f"| [{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] | {p} | {fidelity} "
-                f"| {_standing(mine)} |"
-            )
+            cells = [f"{r['method']}{tag}", str(r["runs"]), f"{r['iqm']:.3f}",
+                     f"[{r['iqm_low']:.3f}, {r['iqm_high']:.3f}]", p,
+                     *(_fmt(_mean(mine, k), spec) for k, _, spec in columns),
+                     _standing(mine)]  # fmt: skip
+            lines.append("| " + " | ".join(cells) + " |")
         if refs:
             lines += ["", "References: " + ", ".join(f"{k} {score:.3f}{does}"
                                                     for k, (score, does) in refs.items())

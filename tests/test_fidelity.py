@@ -58,7 +58,6 @@ def test_reacher_has_no_forward_distance_and_discrete_actions_count_disagreement
         lambda obs, rng: np.zeros((len(obs), 2), np.float32), "Reacher", 1, 0, max_steps=20
     )
     assert "eval/forward_distance" not in reacher and "eval/expert_action_error" not in reacher
-    assert 0.0 < reacher["eval/target_distance"] < 0.5  # the arm is 0.21 m, the target near
     expert = ZooPolicy.load(policy_path("Qbert-v5", "expert"))
     row = evaluate_fidelity(
         lambda obs, rng: np.zeros(len(obs), np.int64), "Qbert", 1, 0, max_steps=50, expert=expert
@@ -88,14 +87,48 @@ def test_the_target_distance_is_the_one_reachers_observation_and_reward_use() ->
     hopper.close()
 
 
-def test_the_expert_ends_near_the_target_and_standing_still_where_it_started() -> None:
-    """Reacher's card: what the target distance tells apart that the normalised return
-    blurs (standing still earns 0.83, pi_1 0.38)."""
+def test_the_evaluations_target_distance_is_the_episodes_last() -> None:
+    """``eval/target_distance`` is the mean over episodes of the distance after each
+    episode's last step: a hand-run rollout under the same seeds and actions pays
+    ``-distance`` on its last step, and it differs from the start's."""
+    import gymnasium as gym
+
+    push = np.array([0.8, -0.6], np.float32)
+    row = evaluate_fidelity(lambda obs, rng: np.tile(push, (len(obs), 1)), "Reacher", 2, 11)
+    ends, starts = [], []
+    for i in range(2):
+        env = gym.make("Reacher-v5")
+        obs, _ = env.reset(seed=11 + i)
+        starts.append(float(np.linalg.norm(obs[8:10])))
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(push)
+            done = terminated or truncated
+        ends.append(-info["reward_dist"])
+        env.close()
+    assert row["eval/target_distance"] == pytest.approx(np.mean(ends), abs=1e-9)
+    assert abs(row["eval/target_distance"] - np.mean(starts)) > 0.01
+
+
+def test_standing_still_ends_where_it_started_and_the_expert_at_the_target() -> None:
+    """Reacher's stand-still reference keeps the start's distance to the target (so
+    the target distance tells it from reaching), and the card's expert ends far nearer
+    than it and than pi_1: what the normalised return blurs (0.83, 1, 0.38)."""
+    from hoil.zoo.references import stand_still_episodes
     from hoil.zoo.shipped import read_card
 
     card = read_card("Reacher-v5")
-    still = card["references"]["stand_still"]["target_distance_mean"]
+    gains = tuple(card["references"]["stand_still"]["gains"].values())
+    e = stand_still_episodes("Reacher", 3, card["eval_seed"], gains)  # type: ignore[arg-type]
+    for i in range(3):
+        env = make_paired_env(load_split("Reacher"), include_state=True)
+        obs, _ = env.reset(seed=card["eval_seed"] + i)
+        assert e["target_distances"][i] == pytest.approx(
+            np.linalg.norm(obs["state"][8:10]), abs=2e-3
+        )
+        env.close()
     policies = card["policies"]
+    still = card["references"]["stand_still"]["target_distance_mean"]
     assert policies["expert"]["target_distance_mean"] < 0.25 * still
     assert policies["pi1"]["target_distance_mean"] > 2 * policies["expert"]["target_distance_mean"]
 

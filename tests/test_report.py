@@ -152,7 +152,7 @@ def test_report_writes_figures_and_tables(sweep: Path) -> None:
         assert f"]({png})" in report
     # the references beside the table: Hopper's stand-still earns the alive bonus
     assert re.search(r"\| Hopper-v5 \| stand still \(PD hold of the start pose\) \| 99\d\.\d "
-                     r"\| 0\.2\d\d \| 1000 \| -?0\.0\d \| - \|", report), report  # fmt: skip
+                     r"\| 0\.2\d\d \| 1000 \| -?0\.0\d \|$", report, re.M), report  # fmt: skip
     # the fixture's runs log no fidelity numbers: no empty columns for them
     assert "| length |" not in report.split("## References")[0]
 

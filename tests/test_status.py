@@ -49,6 +49,31 @@ def test_the_block_is_written_from_the_scores_and_checked(tmp_path: Path) -> Non
     assert _status(tmp_path, "--check").returncode == 0
 
 
+def test_a_reacher_table_shows_the_target_distance_and_no_x_distance(tmp_path: Path) -> None:
+    """Each env's table has the fidelity columns its runs logged: Reacher's runs have a
+    target distance and no x distance, and its references say how far each ends."""
+    folder = tmp_path / "results" / "reacher"
+    folder.mkdir(parents=True)
+    rows = []
+    for method, distance in (("iwre", 0.1), ("gail", 0.2)):
+        for seed in range(2):
+            row = {**_row(method, seed, 0.5), "env": "Reacher-v5", "length_mean": 50.0}
+            rows.append({**row, "forward_distance": None, "target_distance": distance})
+    (folder / "scores.json").write_text(json.dumps(rows))
+    readme = tmp_path / "README.md"
+    readme.write_text("<!-- results:begin -->\n<!-- results:end -->\n")
+    done = _status(tmp_path)
+    assert done.returncode == 0, done.stderr
+    text = readme.read_text()
+    header = "| method | runs | IQM | 95% CI | P(iwre > it) | length | target (m) | action error |"
+    assert header in text and "x (m)" not in text
+    assert "| 50 | 0.100 | 0.500 | 256 | - |" in text  # iwre's row, stand still untold
+    assert "stand still 0.825 (50 steps, 0.228 m from the target)" in text
+    for line in text.splitlines():
+        if line.startswith("| "):
+            assert line.count("|") == header.count("|") + 2  # queries and stand still
+
+
 def test_a_readme_without_the_markers_is_a_one_line_error(tmp_path: Path) -> None:
     folder = tmp_path / "results" / "a"
     folder.mkdir(parents=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import shutil
 import sys
 import types
 from collections.abc import Iterator
@@ -258,6 +259,13 @@ def test_zoo_references_write_into_the_cache_unless_asked(tmp_path, monkeypatch,
 
     monkeypatch.setenv("HOIL_CACHE", str(tmp_path / "cache"))
     package = _tree_hash(zoo_dir())
+    # a copy in the cache whose policies lack their target distances: measured again
+    copy = tmp_path / "cache" / "zoo" / "export" / "Reacher-v5"
+    shutil.copytree(zoo_dir() / "Reacher-v5", copy)
+    stale = json.loads((copy / "card.json").read_text())
+    for entry in stale["policies"].values():
+        entry.pop("target_distance_mean", None)
+    (copy / "card.json").write_text(json.dumps(stale))
     assert run_cli(["zoo", "references", "Reacher"]) == 0
     assert _tree_hash(zoo_dir()) == package  # the installed package is left as it is
     card = json.loads((tmp_path / "cache" / "zoo" / "export" / "Reacher-v5" / "card.json")
@@ -267,7 +275,8 @@ def test_zoo_references_write_into_the_cache_unless_asked(tmp_path, monkeypatch,
     for role in ("random", "expert", "pi1", "paper"):  # what each card policy does
         assert card["policies"][role]["length_mean"] == 50  # Reacher's episodes: 50 steps
         assert "forward_distance_mean" not in card["policies"][role]  # not locomotion
-        assert 0 < card["policies"][role]["target_distance_mean"] < 0.5  # a reaching env
+        measured = card["policies"][role]["target_distance_mean"]  # a reaching env
+        assert measured == pytest.approx(shipped["policies"][role]["target_distance_mean"])
     assert "--into package" in capsys.readouterr().out
 
 

@@ -106,9 +106,9 @@ def evaluate_saved_run(
     max_steps: int | None = None,
 ) -> dict[str, float]:
     """The run's evaluation of its saved policy: the ``eval/`` numbers of a metrics
-    row (return mean and std, length, forward distance, expert-action error,
-    normalised return). ``episodes``, ``deterministic`` (greedy or sampled actions)
-    and ``max_steps`` default to the run's."""
+    row (return mean and std, length, forward distance or target distance,
+    expert-action error, normalised return). ``episodes``, ``deterministic`` (greedy
+    or sampled actions) and ``max_steps`` default to the run's."""
     import torch
 
     from hoil.data.datasets import load_zoo_policy

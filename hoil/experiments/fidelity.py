@@ -20,7 +20,8 @@ evaluation reports, beside the true return (learner view, seeds from
   steps where the two differ for discrete ones.
 
 The episodes run in a paired env that the evaluation harness owns, so the
-forward distance and the expert's input are privileged: nothing here is
+forward and target distances (read from the simulator) and the expert's input
+are privileged: nothing here is
 charged to the oracle, read by the learner, or fed back into learning. The
 episodes are those of :func:`hoil.zoo.acting.evaluate_episodes` (same env,
 seeds and per-episode generators), so the returns are the same numbers.
@@ -36,17 +37,17 @@ import numpy as np
 from hoil.envs.views import LEARNER, make_paired_env
 from hoil.errors import HoilError
 from hoil.splits import IndexSplit, Split, load_split
-from hoil.zoo.acting import BehaviourRecord, behaviour_probe
+from hoil.zoo.acting import BEHAVIOUR_KEYS, BehaviourRecord, behaviour_probe
 from hoil.zoo.policy import ZooPolicy
 
 Actor = Callable[[np.ndarray, np.random.Generator], np.ndarray]
 """``(raw O_L observations (n, *O_L), rng) -> actions (n, *A)``."""
 
 BEHAVIOUR_METRICS = {
-    "distances": "eval/forward_distance",
-    "target_distances": "eval/target_distance",
+    name: "eval/" + key.removesuffix("_mean") for name, key in BEHAVIOUR_KEYS.items()
 }
-""":func:`~hoil.zoo.acting.behaviour_probe`'s measures, and the row keys of their means."""
+""":func:`~hoil.zoo.acting.behaviour_probe`'s measures, and the row keys of their means
+(``eval/forward_distance``, ``eval/target_distance``)."""
 
 
 def _action_error(learner: np.ndarray, expert: np.ndarray, discrete: bool) -> float:
@@ -137,7 +138,9 @@ def stands_still(env: str, length: float | None, distance: float | None) -> bool
     episode earns its score by surviving: at least :data:`SURVIVAL_SHARE` of the card's
     stand-still length, less than :data:`DISTANCE_SHARE` of its expert's distance.
     ``None`` where it cannot be told: not a locomotion env, or no card or numbers.
-    On Hopper: 800 steps and under 1.95 m (the expert hops 19.5 m in 1,000 steps)."""
+    On Hopper: 800 steps and under 1.95 m (the expert hops 19.5 m in 1,000 steps).
+    Reacher's episodes all last 50 steps: there ``eval/target_distance`` beside the
+    card's stand-still one (the start's distance) says whether a policy reached."""
     from hoil.errors import HoilError
     from hoil.splits.registry import base_split_name
     from hoil.zoo.shipped import read_card

@@ -113,7 +113,8 @@ class BehaviourRecord:
 
     def add(self, episode: int, measured: dict[str, float]) -> None:
         for name, value in measured.items():
-            self.arrays.setdefault(name, np.zeros(self.episodes))[episode] = value
+            # nan, not 0, for an episode whose probe lacked the measure
+            self.arrays.setdefault(name, np.full(self.episodes, np.nan))[episode] = value
 
 
 def evaluate(

@@ -172,22 +172,25 @@ def cells_markdown(results: Sequence[RunResult]) -> str:
              "normalised (mean)", f"last {LATE_EVALUATIONS} / peak (mean)",
              *(name for _, name, _ in logged), "stand still (runs)",
              "queries used (mean)", "wall min (mean)"]  # fmt: skip
-    lines = ["| " + " | ".join(names) + " |", "|" + " --- |" * len(names)]
+    lines = [_table_row(names), "|" + " --- |" * len(names)]
     for (env, method, budget, demos), runs in group_by(results).items():
         returns = [r.final("eval/return_mean") for r in runs]
-        fidelity = " | ".join(_number(_mean_of(runs, k), spec) for k, _, spec in logged)
-        wall = _mean_of(runs, "time/wall_s") / 60
         ends = [late_and_peak(r) for r in runs]
         late, peak = (statistics.fmean(end[i] for end in ends) for i in (0, 1))
-        lines.append(
-            f"| {env} | {method} | {budget_label(budget)} | {demos} | {len(runs)} "
-            f"| {statistics.fmean(returns):.1f} | {min(returns):.1f} - {max(returns):.1f} "
-            f"| {_number(_mean_of(runs, 'eval/normalised'))} "
-            f"| {_number(late)} / {_number(peak)} | {fidelity} "
-            f"| {_standing(runs)} | {_number(_mean_of(runs, 'oracle/queries_used'), ',.0f')} "
-            f"| {_number(wall, '.1f')} |"
-        )
+        cells = [
+            env, method, budget_label(budget), str(demos), str(len(runs)),
+            f"{statistics.fmean(returns):.1f}", f"{min(returns):.1f} - {max(returns):.1f}",
+            _number(_mean_of(runs, "eval/normalised")), f"{_number(late)} / {_number(peak)}",
+            *(_number(_mean_of(runs, k), spec) for k, _, spec in logged),
+            _standing(runs), _number(_mean_of(runs, "oracle/queries_used"), ",.0f"),
+            _number(_mean_of(runs, "time/wall_s") / 60, ".1f"),
+        ]  # fmt: skip
+        lines.append(_table_row(cells))
     return "\n".join(lines) + "\n"
+
+
+def _table_row(cells: Sequence[str]) -> str:
+    return "| " + " | ".join(cells) + " |"
 
 
 def _stands_still(run: RunResult) -> bool | None:
@@ -212,10 +215,10 @@ def standing_count(flags: Sequence[bool | None]) -> str:
 
 def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",)) -> str:
     """Per env, the card's references: random, stand still and the card's policies
-    (return, length, x distance, target distance), each normalised against every expert
-    in ``experts`` (the card roles whose demonstrations the runs used: ``expert``,
-    ``paper``), so that a table's scores can be read against what a policy doing
-    nothing earns."""
+    (return, and the length, x distance and target distance where the cards have them),
+    each normalised against every expert in ``experts`` (the card roles whose
+    demonstrations the runs used: ``expert``, ``paper``), so that a table's scores can
+    be read against what a policy doing nothing earns."""
     from hoil.errors import HoilError
     from hoil.splits.registry import base_split_name
     from hoil.zoo.shipped import read_card
@@ -223,9 +226,7 @@ def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",
     names = {"expert": "strong expert", "paper": "paper-strength expert"}
     scales = [e for e in dict.fromkeys(experts) if e in names] or ["expert"]
     normalised = [f"normalised ({names[e]})" for e in scales]
-    header = ["env", "reference", "return", *normalised, "length", "x distance (m)",
-              "target distance (m)"]  # fmt: skip
-    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    rows: list[tuple[list[str], dict[str, Any]]] = []  # (env, reference, return, scores), entry
     for env in envs:
         try:
             card = read_card(base_split_name(env))
@@ -245,13 +246,23 @@ def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",
                 _number((ret - low) / (policies[e]["return_mean"] - low)) if e in policies else "-"
                 for e in scales
             ]
-            lines.append(
-                f"| {env} | {name} | {ret:.1f} | {' | '.join(scores)} "
-                f"| {_number(entry.get('length_mean', math.nan), '.0f')} "
-                f"| {_number(entry.get('forward_distance_mean', math.nan), '.2f')} "
-                f"| {_number(entry.get('target_distance_mean', math.nan), '.3f')} |"
-            )
+            rows.append(([env, name, f"{ret:.1f}", *scores], entry))
+    shown = [c for c in CARD_FIDELITY if any(c[0] in entry for _, entry in rows)]
+    header = ["env", "reference", "return", *normalised, *(name for _, name, _ in shown)]
+    lines = [_table_row(header), "|" + " --- |" * len(header)]
+    for cells, entry in rows:
+        measured = [_number(entry.get(key, math.nan), spec) for key, _, spec in shown]
+        lines.append(_table_row([*cells, *measured]))
     return "\n".join(lines) + "\n"
+
+
+CARD_FIDELITY = (
+    ("length_mean", "length", ".0f"),
+    ("forward_distance_mean", "x distance (m)", ".2f"),
+    ("target_distance_mean", "target distance (m)", ".3f"),
+)
+"""A card entry's behaviour numbers (:func:`hoil.zoo.acting.fidelity_entry`), as the
+references table names them; a column shows where some entry has it."""
 
 
 def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
