@@ -11,8 +11,9 @@ evaluation reports, beside the true return (learner view, seeds from
   Reacher and Atari);
 - ``eval/target_distance``: the fingertip's distance to the target at the
   episode's end (Reacher: holding still keeps the start's distance, about
-  0.2 m, and earns 0.83 of the expert's normalised score with no control cost,
-  so the return alone cannot say whether a policy reaches);
+  0.23 m, and earns 0.83 of the expert's normalised score, paying almost none
+  of the squared-action cost that Reacher-v5 charges at weight 1, so the return
+  alone cannot say whether a policy reaches);
 - ``eval/expert_action_error``: on the learner's own visited states, how far
   its action is from the expert's action there, the expert acting on what it
   was trained on (the full state on MuJoCo): the mean over steps and action

@@ -52,8 +52,9 @@ REACHING_BODIES = ("fingertip", "target")
 def is_reaching(env: gym.Env) -> bool:
     """Whether ``env`` pays a fingertip for its closeness to a target (Reacher): the
     fingertip's distance to the target at an episode's end then says whether a policy
-    reached it, which its return alone does not (holding still costs no control and
-    earns 0.83 of Reacher's expert, normalised)."""
+    reached it, which its return alone does not: Reacher-v5 charges the squared
+    action at weight 1, so holding still earns 0.83 of its expert, normalised, and a
+    policy's return says as much about the size of its actions as about reaching."""
     model = getattr(env.unwrapped, "model", None)
     if model is None or not hasattr(env.unwrapped, "_reward_dist_weight"):
         return False
