@@ -276,7 +276,9 @@ def test_zoo_references_write_into_the_cache_unless_asked(tmp_path, monkeypatch,
         assert card["policies"][role]["length_mean"] == 50  # Reacher's episodes: 50 steps
         assert "forward_distance_mean" not in card["policies"][role]  # not locomotion
         measured = card["policies"][role]["target_distance_mean"]  # a reaching env
-        assert measured == pytest.approx(shipped["policies"][role]["target_distance_mean"])
+        shipped_distance = shipped["policies"][role]["target_distance_mean"]
+        # measured again, within a millimetre (another machine's floating point differs)
+        assert measured == pytest.approx(shipped_distance, abs=1e-3)
     assert "--into package" in capsys.readouterr().out
 
 
