@@ -35,6 +35,7 @@ from typing import Any
 
 from hoil.errors import HoilError
 from hoil.experiments.results.comparisons import cells_from_scores, compare_cells
+from hoil.experiments.results.tables import table_head, table_row
 from hoil.io import atomic_write_text
 
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
@@ -142,8 +143,7 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
         lines += [
             f"**{env}**, budget {budget:g}, {demos} demonstrations",
             "",
-            "| " + " | ".join(header) + " |",
-            "|" + " --- |" * len(header),
+            *table_head(header),
         ]
         for r in cell:
             mine = [x for x in runs if x["method"] == r["method"]]
@@ -154,7 +154,7 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
                      f"[{r['iqm_low']:.3f}, {r['iqm_high']:.3f}]", p,
                      *(_fmt(_mean(mine, k), spec) for k, _, spec in columns),
                      _standing(mine)]  # fmt: skip
-            lines.append("| " + " | ".join(cells) + " |")
+            lines.append(table_row(cells))
         if refs:
             lines += ["", "References: " + ", ".join(f"{k} {score:.3f}{does}"
                                                     for k, (score, does) in refs.items())

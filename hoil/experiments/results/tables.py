@@ -172,7 +172,7 @@ def cells_markdown(results: Sequence[RunResult]) -> str:
              "normalised (mean)", f"last {LATE_EVALUATIONS} / peak (mean)",
              *(name for _, name, _ in logged), "stand still (runs)",
              "queries used (mean)", "wall min (mean)"]  # fmt: skip
-    lines = [_table_row(names), "|" + " --- |" * len(names)]
+    lines = table_head(names)
     for (env, method, budget, demos), runs in group_by(results).items():
         returns = [r.final("eval/return_mean") for r in runs]
         ends = [late_and_peak(r) for r in runs]
@@ -185,12 +185,18 @@ def cells_markdown(results: Sequence[RunResult]) -> str:
             _standing(runs), _number(_mean_of(runs, "oracle/queries_used"), ",.0f"),
             _number(_mean_of(runs, "time/wall_s") / 60, ".1f"),
         ]  # fmt: skip
-        lines.append(_table_row(cells))
+        lines.append(table_row(cells))
     return "\n".join(lines) + "\n"
 
 
-def _table_row(cells: Sequence[str]) -> str:
+def table_row(cells: Sequence[str]) -> str:
+    """One markdown table row of ``cells``."""
     return "| " + " | ".join(cells) + " |"
+
+
+def table_head(names: Sequence[str]) -> list[str]:
+    """A markdown table's header row of ``names`` and its separator row."""
+    return [table_row(names), "|" + " --- |" * len(names)]
 
 
 def _stands_still(run: RunResult) -> bool | None:
@@ -249,10 +255,10 @@ def references_markdown(envs: Sequence[str], experts: Sequence[str] = ("expert",
             rows.append(([env, name, f"{ret:.1f}", *scores], entry))
     shown = [c for c in CARD_FIDELITY if any(c[0] in entry for _, entry in rows)]
     header = ["env", "reference", "return", *normalised, *(name for _, name, _ in shown)]
-    lines = [_table_row(header), "|" + " --- |" * len(header)]
+    lines = table_head(header)
     for cells, entry in rows:
         measured = [_number(entry.get(key, math.nan), spec) for key, _, spec in shown]
-        lines.append(_table_row([*cells, *measured]))
+        lines.append(table_row([*cells, *measured]))
     return "\n".join(lines) + "\n"
 
 
