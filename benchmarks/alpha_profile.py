@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
             d1, stats = pretrained_d1(demos, evolving, action_space, config,
                                       torch.Generator().manual_seed(seed))  # fmt: skip
             logits = d1.logits(d1.pi1.obs, d1.pi1.actions)
-            alpha, ess = importance_weights(logits, config.clip)
+            alpha, ess = importance_weights(logits, config.clip, config.clip_rule)
             w = alpha.numpy()
             step_in_episode = np.concatenate(
                 [np.arange(n) for n in np.diff(evolving.episode_starts)]
@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
             uniform = np.ones(len(w))
             row = [protocol, str(seed), f"{mismatch(uniform, pi1_views, demo_views):.3f}"]
             for t in args.tempers:
-                tempered, _ = importance_weights(logits * t, config.clip)
+                tempered, _ = importance_weights(logits * t, config.clip, config.clip_rule)
                 row.append(f"{mismatch(tempered.numpy(), pi1_views, demo_views):.3f}")
             pi1_actions = evolving.actions.reshape(len(evolving), -1).astype(np.float64)
             demo_actions = demos.actions.reshape(len(demos), -1).astype(np.float64)

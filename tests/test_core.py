@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -338,6 +339,50 @@ def test_importance_weights_mean_one_clipped_with_ess() -> None:
     assert ess == pytest.approx(float(w.sum() ** 2 / (w**2).sum()) / 4)
 
 
+def test_bounded_importance_weights_have_mean_one_and_none_above_the_clip() -> None:
+    from hoil.algorithms.weighting import importance_weights
+
+    # mean-1 [0.04, 0.04, 0.04, 3.88]: renormalise ends at 1.92 > clip 1.5; bounded
+    # scales the three small ones until the mean is 1 with the large one at the clip
+    logits = torch.log(torch.tensor([1.0, 1.0, 1.0, 97.0]))
+    once, _ = importance_weights(logits, clip=1.5)
+    assert float(once.max()) > 1.5
+    w, ess = importance_weights(logits, clip=1.5, rule="bounded")
+    torch.testing.assert_close(w, torch.tensor([5 / 6, 5 / 6, 5 / 6, 1.5]))
+    assert ess == pytest.approx(float(w.sum() ** 2 / (w**2).sum()) / 4)
+    g = torch.Generator().manual_seed(3)
+    for spread in (0.5, 4.0, 15.0):  # Swimmer's D_w1 logits span about 15
+        logits = torch.randn(5_000, generator=g) * spread
+        w, ess = importance_weights(logits, clip=10.0, rule="bounded")
+        assert float(w.max()) <= 10.0 and float(w.mean()) == pytest.approx(1.0, abs=1e-5)
+        assert ess >= 0.1 - 1e-6  # mean 1 under a cap of 10: at least a tenth of the samples
+        order = torch.argsort(logits)  # the order of alpha is kept
+        assert bool((w[order][1:] >= w[order][:-1] - 1e-6).all())
+        once, _ = importance_weights(logits, clip=10.0)
+        if spread == 0.5:  # the clip binds neither rule: the two agree
+            assert float(once.max()) < 10.0
+            torch.testing.assert_close(w, once)
+        else:
+            assert float(once.max()) > 10.0
+    alpha = torch.exp(torch.tensor([0.0, 1.0, 2.0]))
+    w, _ = importance_weights(torch.log(alpha), clip=math.inf, rule="bounded")
+    torch.testing.assert_close(w, alpha / alpha.mean())  # no clip: alpha at mean 1
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"clip_rule": "soft"}, "clip_rule must be one of renormalise, bounded"),
+        ({"clip_rule": "bounded", "clip": 0.5}, "needs clip >= 1"),
+    ],
+)
+def test_a_bad_clip_rule_is_a_one_line_error(options, match) -> None:
+    from hoil.algorithms.weighting import WeightingConfig
+
+    with pytest.raises(OptionError, match=match):
+        WeightingConfig(**options)
+
+
 def test_random_queries_stay_within_the_budget_and_skip_revealed() -> None:
     from hoil.algorithms.queries import Candidates, random_queries
 
@@ -364,6 +409,20 @@ def test_weighted_and_querying_methods_run_within_budget(name: str, tmp_path) ->
         assert 0 < method.metrics()["alpha/effective_sample_size"] <= 1
     else:
         assert metrics["oracle/queries_used"] > 0
+
+
+def test_the_clip_rule_reaches_a_weighted_method(tmp_path) -> None:
+    """``weighting.clip_rule`` is the alpha that IW's D_w2 positives carry: bounded keeps
+    every weight at the clip or below, the shipped rule lifts the largest above it."""
+    from hoil.algorithms.registry import make_method
+
+    largest = {}
+    for rule in ("renormalise", "bounded"):
+        options = {"weighting": {"pretrain_steps": 20, "clip": 1.2, "clip_rule": rule}}
+        method = make_method("iw", options)
+        _hopper_run(method, 0, tmp_path)
+        largest[rule] = method.metrics()["alpha/max"]
+    assert largest["bounded"] <= 1.2 + 1e-6 < largest["renormalise"]
 
 
 def test_method_options_are_checked() -> None:

@@ -45,7 +45,7 @@ def test_reference_negatives_teach_d_w1_that_the_far_side_is_not_the_expert() ->
                                   extra)  # fmt: skip
         probabilities[name] = [float(d1.prob(v, np.zeros(1, np.int64))) for v in (far, expert_side)]
         assert float(d1.prob(np.array([[-1.0]]), np.zeros(1, np.int64))) < 0.5
-        weights, _ = pi1_alpha(d1, config.clip)
+        weights, _ = pi1_alpha(d1, config)
         assert len(weights) == len(pi1) and len(d1.pi1.obs) == len(pi1)
         assert ("d1/heldout_accuracy_reference" in stats) == (extra is not None)
         if extra is None:  # the paper's D_w1: its negatives are pi_1's

@@ -297,7 +297,7 @@ class Adversarial(Method):
         if not self.config.importance_weights:
             return evolving.learner_observations, evolving.actions, torch.ones(len(evolving))
         assert self.d1 is not None
-        weights, stats = pi1_alpha(self.d1, self.config.weighting.clip)
+        weights, stats = pi1_alpha(self.d1, self.config.weighting)
         self._metrics.update(stats)
         return evolving.learner_observations, evolving.actions, weights
 

@@ -105,7 +105,7 @@ class BC(Method):
             d1, stats = pretrained_d1(context.demonstrations, context.evolving,
                                       context.action_space, self.config.weighting,
                                       context.generator, context.reference)  # fmt: skip
-            self._weights, alpha = pi1_alpha(d1, self.config.weighting.clip)
+            self._weights, alpha = pi1_alpha(d1, self.config.weighting)
             self._metrics.update({**stats, **alpha})
 
     def fit_policy(self, policy: Any, context: LearnerContext) -> dict[str, float]:

@@ -6,10 +6,14 @@ the importance weight of a pi_1 sample is
 
     alpha(x) = rho_E / rho_pi1 = D_w1 / (1 - D_w1) = exp(logit_w1(x_E)).
 
-The weights are normalised to mean 1 over the pi_1 data, clipped at
-``clip`` (default 10: a few samples must not carry the whole update) and
-normalised again; their effective sample size ``(sum w)^2 / sum w^2`` is
-reported as a fraction of the samples.
+The weights are normalised to mean 1 over the pi_1 data and clipped at ``clip``
+(default 10: a few samples must not carry the whole update), by one of two rules
+(``WeightingConfig.clip_rule``): ``renormalise`` clips once and normalises to
+mean 1 again, which lifts the largest weights above ``clip`` again where the
+mass sits on a few samples (on Swimmer's pi_1 to 107, an effective sample size
+of 1.4%); ``bounded`` finds the mean-1 weights ``min(s * alpha, clip)`` (one
+scale ``s``), which no weight exceeds. Their effective sample size
+``(sum w)^2 / sum w^2`` is reported as a fraction of the samples.
 
 D_w1 also labels the learner samples revealed by the oracle (GAIL-Rand, IW-Rand,
 IWRE); :class:`ExpertViewDiscriminator` keeps the normalisation of O_E it was
@@ -18,6 +22,7 @@ trained with so that revealed views are scored the same way.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +34,8 @@ from hoil.algorithms.nets import ObsActDiscriminator, batched_logits, is_image
 from hoil.algorithms.options import check_option_ranges
 from hoil.data.containers import Demonstrations, EvolvingData
 from hoil.errors import OptionError
+
+CLIP_RULES = ("renormalise", "bounded")
 
 
 @dataclass(frozen=True)
@@ -42,6 +49,11 @@ class WeightingConfig:
     CPU, and 500 x 256 is still ~8 passes over 20 Qbert trajectories
     (``benchmarks/atari_pretrain.py`` measures the time)."""
     clip: float = 10.0
+    clip_rule: str = "renormalise"
+    """``renormalise``: clip the mean-1 weights at ``clip`` once and normalise to mean
+    1 again (the largest may end above ``clip``); ``bounded``: the mean-1 weights
+    ``min(s * alpha, clip)`` for the one scale ``s`` that gives mean 1, so none
+    exceeds ``clip`` (needs ``clip >= 1``). See :func:`importance_weights`."""
     early_stopping: bool = True
     """Hold out some episodes of each side and keep D_w1 where its held-out loss was
     lowest (a calibrated D_w1: after a fixed 2,000 steps it called 53-80% of the
@@ -62,6 +74,12 @@ class WeightingConfig:
         )
         if not (isinstance(self.clip, int | float) and self.clip > 0):  # inf: no clipping
             raise OptionError(f"clip must be a number > 0, got {self.clip!r}")
+        if self.clip_rule not in CLIP_RULES:
+            raise OptionError(
+                f"clip_rule must be one of {', '.join(CLIP_RULES)}, got {self.clip_rule!r}"
+            )
+        if self.clip_rule == "bounded" and not self.clip >= 1:
+            raise OptionError(f"clip_rule bounded needs clip >= 1 (mean 1), got {self.clip!r}")
 
 
 class ExpertViewScaler:
@@ -192,18 +210,54 @@ class ExpertViewDiscriminator:
         return torch.sigmoid(self.logits(self.prepare(views), torch.as_tensor(actions)))
 
 
-def importance_weights(logits: torch.Tensor, clip: float) -> tuple[torch.Tensor, float]:
-    """alpha = exp(logit) normalised to mean 1, clipped at ``clip``, renormalised.
+def importance_weights(
+    logits: torch.Tensor, clip: float, rule: str = "renormalise"
+) -> tuple[torch.Tensor, float]:
+    """alpha = exp(logit) ``(n,)`` normalised to mean 1 and clipped at ``clip`` by
+    ``rule`` (``renormalise``: clip, then normalise to mean 1 again; ``bounded``:
+    :func:`bounded_weights`).
 
     Returns ``(weights (n,), effective sample size / n)``.
     """
     log_w = logits - logits.max()  # exp without overflow; the scale cancels below
     w = torch.exp(log_w)
     w = w / w.mean()
-    w = torch.clamp(w, max=clip)
-    w = w / w.mean()
+    if rule == "bounded":
+        w = bounded_weights(w, clip)
+    else:
+        w = torch.clamp(w, max=clip)
+        w = w / w.mean()
     ess = float(w.sum() ** 2 / (w**2).sum()) / len(w)
     return w, ess
+
+
+def bounded_weights(weights: torch.Tensor, clip: float) -> torch.Tensor:
+    """``min(s * weights, clip)`` ``(n,)`` with the one scale ``s`` that makes their
+    mean 1: truncated importance weights that no weight exceeds (``clip >= 1``).
+
+    The mean of ``min(s * w, clip)`` grows with ``s``; with the weights sorted in
+    decreasing order and the first ``k`` at ``clip``, ``s = (n - k clip) / (sum of the
+    rest)``, and that ``s`` is the answer where it lifts the ``k``-th weight to ``clip``
+    or above and leaves the next at or below it. Computed in float64. Where fewer than
+    ``n / clip`` weights are above 0 (no scale reaches mean 1), those are set to
+    ``clip`` and the whole normalised to mean 1, which is then above ``clip``."""
+    n = len(weights)
+    w = weights.double()
+    if not math.isfinite(clip):  # no clip: the mean-1 weights themselves
+        return (w / w.mean()).to(weights.dtype)
+    ordered = torch.sort(w, descending=True).values
+    rest = ordered.flip(0).cumsum(0).flip(0)  # rest[k]: the sum of ordered[k:]
+    k = torch.arange(n, dtype=torch.float64)
+    scale = (n - k * clip) / rest
+    previous = torch.cat([ordered.new_full((1,), torch.inf), ordered[:-1]])
+    tolerance = 1e-12 * clip
+    fits = (rest > 0) & (scale > 0) & (scale * ordered <= clip + tolerance)
+    fits &= scale * previous >= clip - tolerance
+    if not bool(fits.any()):
+        out = torch.where(w > 0, torch.full_like(w, clip), w)
+        return (out / out.mean()).to(weights.dtype)
+    first = int(torch.nonzero(fits)[0])
+    return torch.clamp(w * scale[first], max=clip).to(weights.dtype)  # mean 1 to rounding
 
 
 def pretrained_d1(
@@ -261,8 +315,12 @@ def _subset(samples: Samples, index: np.ndarray) -> Samples:
     return Samples(samples.obs[idx], samples.actions[idx], samples.weights[idx])
 
 
-def pi1_alpha(d1: ExpertViewDiscriminator, clip: float) -> tuple[torch.Tensor, dict[str, float]]:
-    """alpha ``(n,)`` of pi_1's samples from D_w1 on their expert views, and its
-    ``alpha/`` numbers (effective sample size, largest weight)."""
-    weights, ess = importance_weights(d1.logits(d1.pi1.obs, d1.pi1.actions), clip)
+def pi1_alpha(
+    d1: ExpertViewDiscriminator, config: WeightingConfig
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """alpha ``(n,)`` of pi_1's samples from D_w1 on their expert views, clipped by
+    ``config``'s rule, and its ``alpha/`` numbers (effective sample size, largest
+    weight)."""
+    logits = d1.logits(d1.pi1.obs, d1.pi1.actions)
+    weights, ess = importance_weights(logits, config.clip, config.clip_rule)
     return weights, {"alpha/effective_sample_size": ess, "alpha/max": float(weights.max())}
