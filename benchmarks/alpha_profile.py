@@ -1,6 +1,7 @@
 """Where the importance weights alpha put pi_1's mass, and how well they match the expert.
 
     python benchmarks/alpha_profile.py --env Hopper [--seeds 0 1 2] [--tempers 1 0.5 0.25]
+        [--clip-rule renormalise|bounded]
 
 alpha = D_w1 / (1 - D_w1) re-weights pi_1's evolving data towards the expert's
 distribution (Eq. 8); D_w2's positives are pi_1's learner views weighted by it, so
@@ -21,8 +22,8 @@ run does (``pretrained_d1``, the method defaults) and reports:
   split has it) weighted by each, beside the expert's mean velocity from its card.
 
 An offline diagnostic: nothing trains a policy. Writes
-``benchmarks/results/alpha-profile-<env>.md`` with the command, revision, machine
-and date.
+``benchmarks/results/alpha-profile-<env>.md`` (``-bounded`` before ``.md`` under
+``--clip-rule bounded``) with the command, revision, machine and date.
 """
 
 from __future__ import annotations
@@ -35,9 +36,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hoil.algorithms.weighting import WeightingConfig, importance_weights, pretrained_d1
+from hoil.algorithms.weighting import (
+    CLIP_RULES,
+    WeightingConfig,
+    importance_weights,
+    pretrained_d1,
+)
 from hoil.data.datasets import load_demonstrations, load_evolving
 from hoil.envs import make_paired_env
+from hoil.experiments.results.tables import table_head, table_row
 from hoil.io import atomic_write_text
 from hoil.splits import load_split
 from hoil.versions import machine_line, versions
@@ -62,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env", default="Hopper")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--tempers", type=float, nargs="+", default=[1.0, 0.5, 0.25])
+    parser.add_argument("--clip-rule", choices=CLIP_RULES, default=WeightingConfig.clip_rule,
+                        help="weighting.clip_rule (default: the method default)")  # fmt: skip
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     started = time.strftime("%Y-%m-%d %H:%M")
@@ -69,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     env = make_paired_env(split)
     action_space = env.action_space
     env.close()
-    config = WeightingConfig()
+    config = WeightingConfig(clip_rule=args.clip_rule)
     card = read_card(split.name)["policies"]
     vx_index = X_VELOCITY.get(split.family)
     learner_vx = (
@@ -124,18 +133,18 @@ def main(argv: list[str] | None = None) -> int:
             print(" | ".join(rows[0][-1] + row[2:]), flush=True)
 
     def table(header: list[str], body: list[list[str]]) -> list[str]:
-        return ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header),
-                *("| " + " | ".join(row) + " |" for row in body)]  # fmt: skip
+        return [*table_head(header), *(table_row(row) for row in body)]
 
+    suffix = "" if config.clip_rule == WeightingConfig.clip_rule else f"-{config.clip_rule}"
     lines = [
-        f"# alpha-profile-{split.name}",
+        f"# alpha-profile-{split.name}{suffix}",
         "",
         f"- command: `python benchmarks/alpha_profile.py {' '.join(sys.argv[1:])}`",
         f"- revision: {versions().get('hoil_revision')}",
         f"- machine: {machine_line()}",
         f"- date: {started}",
         f"- D_w1: the method defaults ({config.pretrain_steps} steps at most, early stopping "
-        f"{config.early_stopping}); alpha clipped at {config.clip:g}",
+        f"{config.early_stopping}); alpha clipped at {config.clip:g} ({config.clip_rule})",
         "",
         "D_w1 and where alpha puts pi_1's mass:",
         "",
@@ -146,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
         *table(second, rows[1]),
     ]
-    out = Path(__file__).parent / "results" / f"alpha-profile-{split.name}.md"
+    out = Path(__file__).parent / "results" / f"alpha-profile-{split.name}{suffix}.md"
     atomic_write_text(out, "\n".join(lines) + "\n")
     print(f"wrote {out}")
     return 0
