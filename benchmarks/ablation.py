@@ -9,9 +9,11 @@
 
 Each folder is a sweep folder (``hoil sweep --out``); the runs are matched by
 (env, method, budget, demos, seed). For every method and every ablation, the
-table gives the final normalised return, episode length, x distance and
-expert-action error beside the defaults' (one row per ablation, the change in
-normalised return as a difference), then each setting's means over seeds.
+table gives the final normalised return, its mean over the second half of the
+run's evaluations (one final point of 10 episodes is noisy), episode length, x
+or target distance (the columns the runs logged) and expert-action error beside
+the defaults' (one row per ablation, the change in final normalised return as a
+difference), then each setting's means over seeds.
 ``--step N`` compares the rows at env step N (a longer default run's evaluation at
 the step where a shorter ablation ended: segments repeat exactly) instead of the
 final rows. Writes ``benchmarks/results/<name>/README.md``
@@ -32,10 +34,14 @@ from hoil.experiments.results.tables import standing_count
 from hoil.io import atomic_write_text
 from hoil.versions import runtime
 
+SECOND_HALF = "second_half/normalised"
+"""A row's key for the mean normalised return over the run's later half of evaluations."""
 COLUMNS = (
     ("eval/normalised", "normalised", ".3f"),
+    (SECOND_HALF, "second half", ".3f"),
     ("eval/length_mean", "length", ".0f"),
     ("eval/forward_distance", "x (m)", ".2f"),
+    ("eval/target_distance", "target (m)", ".3f"),
     ("eval/expert_action_error", "action error", ".3f"),
 )
 
@@ -45,12 +51,20 @@ def _runs(folder: Path) -> dict[tuple, RunResult]:
 
 
 def _row(run: RunResult | None, step: int | None) -> dict[str, float] | None:
-    """The run's final row, or its row at env step ``step`` (``None`` if it has none)."""
+    """The run's final row, or its row at env step ``step`` (``None`` if it has none),
+    with :data:`SECOND_HALF`: the mean normalised return of the later half of the
+    evaluations up to that row (the later 10 of 20)."""
     if run is None:
         return None
-    if step is None:
-        return run.rows[-1]
-    return next((row for row in run.rows if row.get("step") == step), None)
+    rows = [r for r in run.rows if "eval/normalised" in r]
+    if step is not None:
+        rows = [r for r in rows if r.get("step", 0) <= step]
+        if not rows or rows[-1].get("step") != step:
+            return None
+    if not rows:
+        return None
+    later = [r["eval/normalised"] for r in rows[len(rows) // 2 :]]
+    return {**rows[-1], SECOND_HALF: sum(later) / len(later)}
 
 
 def _cell(row: dict[str, float] | None, key: str, spec: str) -> str:
@@ -66,9 +80,9 @@ def _standing(env: str, rows: list[dict[str, float]]) -> str:
     )
 
 
-def _means(rows: list[dict[str, float]]) -> str:
+def _means(rows: list[dict[str, float]], columns: list[tuple[str, str, str]]) -> str:
     cells = []
-    for key, _, spec in COLUMNS:
+    for key, _, spec in columns:
         values = [row[key] for row in rows if key in row]
         cells.append(format(sum(values) / len(values), spec) if values else "-")
     return " | ".join(cells)
@@ -80,8 +94,11 @@ def table(
     """The markdown tables (per seed, then means over seeds) and the runs' hoil revisions."""
     base = _runs(default)
     offs = [(name, _runs(folder)) for name, folder in ablations]
-    header = "| method | seed | setting | " + " | ".join(c for _, c, _ in COLUMNS) + " | change |"
-    lines = [header, "|" + " --- |" * (len(COLUMNS) + 4)]
+    logged = {k for runs in (base, *(r for _, r in offs)) for run in runs.values()
+              for row in run.rows for k in row}  # fmt: skip
+    columns = [c for c in COLUMNS if c[0] in logged or c[0] == SECOND_HALF]
+    header = "| method | seed | setting | " + " | ".join(c for _, c, _ in columns) + " | change |"
+    lines = [header, "|" + " --- |" * (len(columns) + 4)]
     revisions: set[str] = set()
     pooled: dict[tuple[str, str], list[dict[str, float]]] = {}
     envs: dict[str, str] = {}
@@ -95,7 +112,7 @@ def table(
             continue
         revisions.add(base[key].revision or "?")
         pooled.setdefault((method, "defaults"), []).append(reference)
-        values = " | ".join(_cell(reference, k, spec) for k, _, spec in COLUMNS)
+        values = " | ".join(_cell(reference, k, spec) for k, _, spec in columns)
         lines.append(f"| {method} | {seed} | defaults | {values} | |")
         for name, runs in offs:
             row = _row(runs.get(key), step)
@@ -103,21 +120,22 @@ def table(
                 continue
             revisions.add(runs[key].revision or "?")
             pooled.setdefault((method, name), []).append(row)
-            values = " | ".join(_cell(row, k, spec) for k, _, spec in COLUMNS)
+            values = " | ".join(_cell(row, k, spec) for k, _, spec in columns)
             change = row["eval/normalised"] - reference["eval/normalised"]
             changes.setdefault((method, name), []).append(change)
             lines.append(f"| {method} | {seed} | {name} | {values} | {change:+.3f} |")
     lines += ["", "Means over seeds (the change: in normalised return against the defaults' "
               "run of the same seed, its mean, and the seeds it raised):", "",
-              "| method | setting | seeds | " + " | ".join(c for _, c, _ in COLUMNS)
+              "| method | setting | seeds | " + " | ".join(c for _, c, _ in columns)
               + " | stand still | change (mean) | seeds up |",
-              "|" + " --- |" * (len(COLUMNS) + 6)]  # fmt: skip
+              "|" + " --- |" * (len(columns) + 6)]  # fmt: skip
     for (method, name), rows in sorted(pooled.items()):
         moved = changes.get((method, name))
         change = (f"{sum(moved) / len(moved):+.3f} | {sum(c > 0 for c in moved)} of {len(moved)}"
                   if moved else " | ")  # fmt: skip
         still = _standing(envs[method], rows)
-        lines.append(f"| {method} | {name} | {len(rows)} | {_means(rows)} | {still} | {change} |")
+        means = _means(rows, columns)
+        lines.append(f"| {method} | {name} | {len(rows)} | {means} | {still} | {change} |")
     return "\n".join(lines) + "\n", revisions
 
 
