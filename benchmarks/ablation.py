@@ -166,10 +166,11 @@ def main(argv: list[str] | None = None) -> int:
     machine = runtime()
     out = Path(__file__).parent / "results" / args.name
     out.mkdir(parents=True, exist_ok=True)
-    # no machine paths in what is committed: a folder is named by its last two parts
+    # no machine paths in what is committed: an absolute folder is named by its last two
+    # parts (a relative one, from the checkout, is kept)
     words = argv if argv is not None else sys.argv[1:]
     command = "python benchmarks/ablation.py " + re.sub(
-        r"(/[^\s=/]+)+/([^\s=/]+/[^\s=/]+)", r"\2", " ".join(words)
+        r"(?<![^\s=])(/[^\s=/]+)+/([^\s=/]+/[^\s=/]+)", r"\2", " ".join(words)
     )
     preface = args.preface.read_text().strip() + "\n\n" if args.preface else ""
     report = (
