@@ -67,6 +67,10 @@ def test_iwre_queries_by_the_rejection_rule_within_budget(tmp_path: Path) -> Non
     shares = [metrics[f"pi1/share_{x}"] for x in "HON"]
     assert np.isclose(sum(shares), 1.0)
     assert oracle["oracle/queries_used"] > 0  # some samples passed D_w2 > .5 and g2 > .5
+    # the last rollout's shares that the rule read: both thresholds at once is the rule's
+    candidates = metrics["queries/candidates"]
+    assert candidates <= min(metrics["queries/d2_above_half"], metrics["queries/g2_above_half"])
+    assert (candidates > 0) == (metrics["queries/asked_this_rollout"] > 0)
 
 
 def test_the_fill_strategy_spends_every_query_released_and_the_paper_rule_fewer(

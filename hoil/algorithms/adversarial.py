@@ -377,6 +377,7 @@ class Adversarial(Method):
             return
         d2 = self.d2.prob(obs, batch.actions).numpy()
         g2 = None if self.g2 is None else self.g2.accept(obs, batch.actions).numpy()
+        self._log_candidates(d2, g2)
         queried = self.querier.ask(batch, d2, g2)
         self._metrics["queries/asked_this_rollout"] = 0 if queried is None else len(queried.picks)
         if queried is None:
@@ -396,6 +397,18 @@ class Adversarial(Method):
         self._new_in_g2_buffer += len(queried.picks)
         if self._new_in_g2_buffer >= self.config.buffer_size:
             self._update_g2()
+
+    def _log_candidates(self, d2: np.ndarray, g2: np.ndarray | None) -> None:
+        """The rollout's shares ``(n,)`` -> 3 numbers that the query rule reads: D_w2 > 0.5,
+        g2 > 0.5 and both (the rejection-guided rule's candidates). When the rule runs
+        dry, they tell which model stopped it; g2 only learns from queried samples, so a
+        region it rejects stays unqueried (``iwre-fill`` spends the rest there)."""
+        expert = d2 > 0.5
+        self._metrics["queries/d2_above_half"] = float(expert.mean())
+        if g2 is not None:
+            accepted = g2 > 0.5
+            self._metrics["queries/g2_above_half"] = float(accepted.mean())
+            self._metrics["queries/candidates"] = float((expert & accepted).mean())
 
     def _update_g2(self) -> None:
         assert self.g2 is not None
