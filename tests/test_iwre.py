@@ -71,6 +71,7 @@ def test_iwre_queries_by_the_rejection_rule_within_budget(tmp_path: Path) -> Non
     candidates = metrics["queries/candidates"]
     assert candidates <= min(metrics["queries/d2_above_half"], metrics["queries/g2_above_half"])
     assert (candidates > 0) == (metrics["queries/asked_this_rollout"] > 0)
+    assert metrics["queries/held_H"] == len(method._queried) <= config.buffer_size
 
 
 def test_the_fill_strategy_spends_every_query_released_and_the_paper_rule_fewer(

@@ -388,6 +388,7 @@ class Adversarial(Method):
         expert = labels == H
         actions = queried.actions.numpy()
         self._queried.add(obs=queried.raw_obs[expert], actions=actions[expert])
+        self._metrics["queries/held_H"] = len(self._queried)  # D_w2's queried positives
         if self.g2 is None:  # no rejection: H means "D_w1 calls it expert"
             self._metrics["queries/labelled_expert"] = float(expert.mean())
             return
