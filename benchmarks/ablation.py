@@ -7,7 +7,8 @@
     python benchmarks/ablation.py --name warm-start-hopper-512k --step 512000 \\
         --default sweeps/hopper-1M --on warm_start=sweeps/warmstart-512k
 
-Each folder is a sweep folder (``hoil sweep --out``); the runs are matched by
+Each folder is a sweep folder (``hoil sweep --out``) or its archive, and ``--default``
+takes several (a grid archived in parts); the runs are matched by
 (env, method, budget, demos, seed). For every method and every ablation, the
 table gives the final normalised return, its mean over the second half of the
 run's evaluations (one final point of 10 episodes is noisy), episode length, x
@@ -46,8 +47,17 @@ COLUMNS = (
 )
 
 
-def _runs(folder: Path) -> dict[tuple, RunResult]:
-    return {(*r.cell, r.config["seed"]): r for r in collect_runs(folder)}
+def _runs(*folders: Path) -> dict[tuple, RunResult]:
+    """The finished runs of ``folders`` by (env, method, budget, demos, seed); a cell
+    found twice is an error (which of the two would the table show?)."""
+    runs: dict[tuple, RunResult] = {}
+    for folder in folders:
+        for run in collect_runs(folder):
+            key = (*run.cell, run.config["seed"])
+            if key in runs:
+                raise SystemExit(f"error: {key} is in both {runs[key].folder} and {run.folder}")
+            runs[key] = run
+    return runs
 
 
 def _row(run: RunResult | None, step: int | None) -> dict[str, float] | None:
@@ -89,10 +99,11 @@ def _means(rows: list[dict[str, float]], columns: list[tuple[str, str, str]]) ->
 
 
 def table(
-    default: Path, ablations: list[tuple[str, Path]], step: int | None = None
+    defaults: list[Path], ablations: list[tuple[str, Path]], step: int | None = None
 ) -> tuple[str, set[str]]:
-    """The markdown tables (per seed, then means over seeds) and the runs' hoil revisions."""
-    base = _runs(default)
+    """The markdown tables (per seed, then means over seeds) and the runs' hoil revisions;
+    ``defaults``: the folders of the defaults' runs (a grid archived in several parts)."""
+    base = _runs(*defaults)
     offs = [(name, _runs(folder)) for name, folder in ablations]
     logged = {k for runs in (base, *(r for _, r in offs)) for run in runs.values()
               for row in run.rows for k in row}  # fmt: skip
@@ -142,7 +153,8 @@ def table(
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--name", required=True, help="benchmarks/results/<name>/")
-    parser.add_argument("--default", type=Path, required=True, help="the defaults' sweep folder")
+    parser.add_argument("--default", type=Path, nargs="+", required=True,
+                        help="the defaults' sweep folders (one or more)")  # fmt: skip
     parser.add_argument("--off", action="append", default=[], metavar="NAME=FOLDER",
                         help="the sweep folder of a change turned off (repeatable)")  # fmt: skip
     parser.add_argument("--on", action="append", default=[], metavar="NAME=FOLDER",
