@@ -400,8 +400,8 @@ class Adversarial(Method):
             self._update_g2()
 
     def _log_candidates(self, d2: np.ndarray, g2: np.ndarray | None) -> None:
-        """The rollout's shares ``(n,)`` -> 3 numbers that the query rule reads: D_w2 > 0.5,
-        g2 > 0.5 and both (the rejection-guided rule's candidates). When the rule runs
+        """Log the shares of the rollout's ``(n,)`` scores that the query rule reads:
+        D_w2 > 0.5, g2 > 0.5 and both (the rejection-guided rule's candidates). When the rule runs
         dry, they tell which model stopped it; g2 only learns from queried samples, so a
         region it rejects stays unqueried (``iwre-fill`` spends the rest there)."""
         expert = d2 > 0.5
