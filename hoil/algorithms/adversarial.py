@@ -401,9 +401,10 @@ class Adversarial(Method):
 
     def _log_candidates(self, d2: np.ndarray, g2: np.ndarray | None) -> None:
         """Log the shares of the rollout's ``(n,)`` scores that the query rule reads:
-        D_w2 > 0.5, g2 > 0.5 and both (the rejection-guided rule's candidates). When the rule runs
-        dry, they tell which model stopped it; g2 only learns from queried samples, so a
-        region it rejects stays unqueried (``iwre-fill`` spends the rest there)."""
+        D_w2 > 0.5, g2 > 0.5 and both (the rejection-guided rule's candidates). When
+        the rule runs dry, they tell which model stopped it; g2 only learns from
+        queried samples, so a region it rejects stays unqueried (``iwre-fill`` spends
+        the rest of the budget there)."""
         expert = d2 > 0.5
         self._metrics["queries/d2_above_half"] = float(expert.mean())
         if g2 is not None:
