@@ -58,7 +58,7 @@ from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator
 from hoil.algorithms.options import check_option_ranges
-from hoil.algorithms.queries import REJECTION_STRATEGIES, STRATEGIES, Querier
+from hoil.algorithms.queries import REJECTION_STRATEGIES, STRATEGIES, Querier, latent_candidates
 from hoil.algorithms.rejection import H, Labeller, RejectionModel, three_way_labels
 from hoil.algorithms.rewards import AbsorbingState, RewardConfig, learned_reward, terminal_weight
 from hoil.algorithms.rollout import RolloutBatch, current_obs
@@ -405,12 +405,10 @@ class Adversarial(Method):
         the rule runs dry, they tell which model stopped it; g2 only learns from
         queried samples, so a region it rejects stays unqueried (``iwre-fill`` spends
         the rest of the budget there)."""
-        expert = d2 > 0.5
-        self._metrics["queries/d2_above_half"] = float(expert.mean())
+        self._metrics["queries/d2_above_half"] = float((d2 > 0.5).mean())
         if g2 is not None:
-            accepted = g2 > 0.5
-            self._metrics["queries/g2_above_half"] = float(accepted.mean())
-            self._metrics["queries/candidates"] = float((expert & accepted).mean())
+            self._metrics["queries/g2_above_half"] = float((g2 > 0.5).mean())
+            self._metrics["queries/candidates"] = float(latent_candidates(d2, g2).mean())
 
     def _update_g2(self) -> None:
         assert self.g2 is not None

@@ -119,6 +119,12 @@ def every_sample(candidates: Candidates, budget: float, generator: torch.Generat
     return pool[: at_most(len(pool), budget)]
 
 
+def latent_candidates(d2: np.ndarray, g2: np.ndarray) -> np.ndarray:
+    """IWRE's query candidates, the predicted latent demonstrations: ``D_w2 > 0.5`` and
+    ``g2 > 0.5``; ``(n,)`` scores in, an ``(n,)`` mask out."""
+    return (d2 > 0.5) & (g2 > 0.5)
+
+
 @register("rejection-guided")
 def rejection_guided(
     candidates: Candidates, budget: float, generator: torch.Generator
@@ -127,7 +133,7 @@ def rejection_guided(
     ``D_w2 * g2`` first."""
     if candidates.g2 is None or candidates.d2 is None:
         raise HoilError("rejection-guided queries need D_w2 and a rejection model g2")
-    eligible = (candidates.d2 > 0.5) & (candidates.g2 > 0.5)
+    eligible = latent_candidates(candidates.d2, candidates.g2)
     return top(candidates, candidates.d2 * candidates.g2, budget, eligible)
 
 
