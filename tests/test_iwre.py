@@ -142,3 +142,114 @@ def test_rejection_guided_queries_without_rejection_models_are_refused_early(
     method = Adversarial(AdversarialConfig(rejection=False, warm_start=False))
     with pytest.raises(HoilError, match="rejection-guided queries need the rejection models"):
         build_learner("Hopper", method, demos, evolving, Budget(0.25), PPO, seed=0)
+
+
+def _d1_params(method: Adversarial) -> torch.Tensor:
+    assert method.d1 is not None
+    return torch.cat([p.detach().flatten() for p in method.d1.trainer.net.parameters()])
+
+
+@pytest.mark.parametrize("preset", ["iwre", "gail-rand"])
+def test_d1_online_updates_d_w1_and_relabels_the_held_queried_samples(
+    tmp_path: Path, preset: str
+) -> None:
+    """``d1_online``: each time ``buffer_size`` new queried samples have arrived, D_w1
+    (and g1) update on them, and D_w2's queried positives become the held samples that
+    the updated labeller calls H; off (the paper), D_w1 stays as pretrained."""
+    from hoil.algorithms.adversarial import PRESETS
+
+    demos, evolving = _data(tmp_path)
+    base = replace(PRESETS[preset], rejection_pretrain_steps=50, bc_steps=50, buffer_size=100)
+    moved = {}
+    for on in (False, True):
+        method = Adversarial(replace(base, d1_online=on), name=preset)
+        build = build_learner("Hopper", method, demos, evolving, Budget(1.0), PPO, seed=5)
+        model, context = build
+        before = _d1_params(method)
+        model.learn(1024)
+        metrics = method.metrics()
+        assert context.oracle.metrics()["oracle/queries_used"] >= 100  # at least one update
+        moved[on] = not torch.equal(_d1_params(method), before)
+        if not on:
+            assert method.online is None and not any(k.startswith("d1_online/") for k in metrics)
+            continue
+        online = method.online
+        assert online is not None and metrics["d1_online/updates"] == online.updates >= 1
+        assert len(online.revealed) == min(
+            100, int(context.oracle.metrics()["oracle/queries_used"])
+        )
+        assert 0 <= metrics["d1_online/revealed_above_half"] <= 1
+        assert ("g1_online/loss" in metrics) == (preset == "iwre")
+        # right after an update, D_w2's queried positives are the held samples now H
+        method._relearn_expert_view()
+        held = online.relabelled()
+        expert = held["labels"] == 1
+        np.testing.assert_array_equal(method._queried.arrays()["obs"], held["obs"][expert])
+        if preset == "iwre":
+            np.testing.assert_array_equal(method._g2_buffer.arrays()["labels"], held["labels"])
+    assert moved == {False: False, True: True}
+
+
+def test_an_online_d_w1_update_learns_that_the_revealed_views_are_not_the_experts(
+    tmp_path: Path,
+) -> None:
+    """Revealed views that differ from the demonstrations in one feature (far outside
+    their range): one update on them as negatives leaves D_w1 calling few of them
+    expert, however it called them before."""
+    from gymnasium import spaces
+
+    from hoil.algorithms.online_expert_view import OnlineExpertView
+    from hoil.algorithms.rejection import Labeller
+    from hoil.algorithms.weighting import pretrained_d1
+
+    demos, evolving = _data(tmp_path)
+    generator = torch.Generator().manual_seed(0)
+    space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+    d1, _ = pretrained_d1(demos, evolving, space, WeightingConfig(pretrain_steps=200), generator)
+    n = len(demos)
+    online = OnlineExpertView(Labeller(d1), capacity=n, g1_epochs=1, generator=generator)
+    views = demos.observations.copy()
+    views[:, 0] += 20 * demos.observations[:, 0].std()
+    raw_obs = np.zeros((n, 5))
+    half = n // 2
+    assert not online.add(raw_obs[:half], demos.actions[:half], views[:half])
+    assert online.add(raw_obs[half:], demos.actions[half:], views[half:])  # n new: due
+    stats = online.update()
+    assert online.new == 0 and stats["d1_online/updates"] == 1
+    assert stats["d1_online/revealed_above_half"] < 0.2
+    demo_share = float((d1.prob(demos.observations, demos.actions) > 0.5).float().mean())
+    assert demo_share > 0.8  # the demonstrations themselves still expert
+
+
+def test_d1_onlines_state_restores_d_w1_and_the_revealed_samples(tmp_path: Path) -> None:
+    """A resumed run continues from the updated D_w1, not the pretrained one."""
+    demos, evolving = _data(tmp_path)
+    config = AdversarialConfig(rejection_pretrain_steps=50, bc_steps=50, buffer_size=100,
+                               strategy="rejection-guided-fill", d1_online=True)  # fmt: skip
+    method = Adversarial(config, name="iwre-fill")
+    model, _ = build_learner("Hopper", method, demos, evolving, Budget(1.0), PPO, seed=5)
+    model.learn(1024)
+    assert method.online is not None and method.online.updates >= 1
+    state = method.state_dict()
+    fresh = Adversarial(config, name="iwre-fill")
+    build_learner("Hopper", fresh, demos, evolving, Budget(1.0), PPO, seed=5)
+    assert not torch.equal(_d1_params(fresh), _d1_params(method))  # pretrained only
+    fresh.load_state_dict(state)
+    assert fresh.online is not None
+    torch.testing.assert_close(_d1_params(fresh), _d1_params(method), rtol=0, atol=0)
+    assert fresh.online.updates == method.online.updates and fresh.online.new == method.online.new
+    for name, values in method.online.revealed.arrays().items():
+        np.testing.assert_array_equal(fresh.online.revealed.arrays()[name], values)
+    views = method.online.revealed.arrays()
+    assert method.labeller is not None and fresh.labeller is not None
+    acts = torch.as_tensor(views["actions"])
+    torch.testing.assert_close(
+        fresh.labeller(views["views"], acts), method.labeller(views["views"], acts)
+    )
+
+
+def test_d1_online_without_a_query_strategy_is_refused() -> None:
+    from hoil.errors import OptionError
+
+    with pytest.raises(OptionError, match=r"d1_online .* needs a query strategy"):
+        AdversarialConfig(strategy="none", d1_online=True)

@@ -57,6 +57,7 @@ from hoil.algorithms.buffers import FifoBuffer
 from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator
+from hoil.algorithms.online_expert_view import OnlineExpertView
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queries import REJECTION_STRATEGIES, STRATEGIES, Querier, latent_candidates
 from hoil.algorithms.rejection import H, Labeller, RejectionModel, three_way_labels
@@ -135,6 +136,13 @@ class AdversarialConfig:
     alpha (the paper's Eq. 9: their share is their count's, at most ``buffer_size``
     against pi_1's samples). A share fixes how much the latent demonstrations, the
     only expert-only samples the learner has, count however few they are."""
+    d1_online: bool = False
+    """Keep D_w1 (and g1) learning from the revealed expert views: each time
+    ``buffer_size`` new queried samples have arrived, D_w1 takes one update on the
+    demonstrations against the held revealed views and as many of its own
+    negatives, g1 is refitted to it, and every held queried sample is labelled
+    again (:mod:`hoil.algorithms.online_expert_view`). ``False``: the paper's D_w1,
+    fixed after its pretraining. Only for methods that query."""
     consistent_normalization: bool = True
     """D_w2 sees the rollout's observations normalised with the statistics its
     positives are normalised with (the current ones); ``False``: as the policy saw
@@ -160,6 +168,8 @@ class AdversarialConfig:
         steps = self.d2_warm_start_steps
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
             raise OptionError(f"d2_warm_start_steps must be an integer >= 0, got {steps!r}")
+        if self.d1_online and self.strategy == "none":
+            raise OptionError("d1_online learns from revealed views: it needs a query strategy")
         if self.positives not in POSITIVES:
             raise OptionError(
                 f"positives must be one of {', '.join(POSITIVES)}, got {self.positives!r}"
@@ -203,6 +213,7 @@ class Adversarial(Method):
         self.g1: RejectionModel | None = None
         self.labeller: Labeller | None = None
         self.g2: RejectionModel | None = None
+        self.online: OnlineExpertView | None = None
 
     @property
     def homogeneous_only(self) -> bool:  # type: ignore[override]
@@ -246,6 +257,9 @@ class Adversarial(Method):
             if c.rejection:
                 self.g1 = self._fit_g1(context, self.d1)  # 2. g1 (Eq. 17)
             self.labeller = Labeller(self.d1, self.g1)
+            if c.d1_online and self.will_query(context.oracle.budget):
+                self.online = OnlineExpertView(self.labeller, c.buffer_size, c.rejection_epochs,
+                                               context.generator)  # fmt: skip
         net = ObsActDiscriminator(context.learner_obs_dim, context.action_space,
                                   c.discriminator.hidden)  # fmt: skip
         self.d2 = DiscriminatorTrainer(net, c.discriminator, context.generator)  # 3. D_w2
@@ -388,16 +402,32 @@ class Adversarial(Method):
         expert = labels == H
         actions = queried.actions.numpy()
         self._queried.add(obs=queried.raw_obs[expert], actions=actions[expert])
+        if self.g2 is not None:
+            self._g2_buffer.add(obs=queried.raw_obs, actions=actions, labels=labels,
+                                targets=(d1 > 0.5).astype(np.float32))  # fmt: skip
+            self._new_in_g2_buffer += len(queried.picks)
+        if self.online is not None and self.online.add(queried.raw_obs, actions, queried.views):
+            self._relearn_expert_view()
         self._metrics["queries/held_H"] = len(self._queried)  # D_w2's queried positives
-        if self.g2 is None:  # no rejection: H means "D_w1 calls it expert"
-            self._metrics["queries/labelled_expert"] = float(expert.mean())
-            return
-        self._metrics["queries/labelled_H"] = float(expert.mean())
-        self._g2_buffer.add(obs=queried.raw_obs, actions=actions, labels=labels,
-                            targets=(d1 > 0.5).astype(np.float32))  # fmt: skip
-        self._new_in_g2_buffer += len(queried.picks)
-        if self._new_in_g2_buffer >= self.config.buffer_size:
+        # no rejection: H means "D_w1 calls it expert"
+        name = "labelled_expert" if self.g2 is None else "labelled_H"
+        self._metrics[f"queries/{name}"] = float(expert.mean())
+        if self.g2 is not None and self._new_in_g2_buffer >= self.config.buffer_size:
             self._update_g2()
+
+    def _relearn_expert_view(self) -> None:
+        """``d1_online``: update D_w1 and g1 on the held revealed views, then label
+        every held queried sample again: D_w2's queried positives become the held
+        ones now labelled H, and g2's buffer (the same samples) takes the new labels."""
+        assert self.online is not None
+        self._metrics.update(self.online.update())
+        held = self.online.relabelled()
+        expert = held["labels"] == H
+        self._queried.load({"obs": held["obs"][expert], "actions": held["actions"][expert]})
+        self._metrics["d1_online/held_H"] = float(expert.mean())
+        if self.g2 is not None:  # g2's buffer holds the same samples, in the same order
+            assert len(self._g2_buffer) == len(held["obs"])
+            self._g2_buffer.load(held)
 
     def _log_candidates(self, d2: np.ndarray, g2: np.ndarray | None) -> None:
         """Log the shares of the rollout's ``(n,)`` scores that the query rule reads:
@@ -494,7 +524,7 @@ class Adversarial(Method):
 
     def state_dict(self) -> dict[str, Any]:
         """What changes while training (D_w1 and g1 are fixed after setup, which a
-        resume repeats exactly)."""
+        resume repeats exactly, unless ``d1_online`` updates them)."""
         state: dict[str, Any] = {
             "rollouts": self.rollouts,
             "metrics": dict(self._metrics),
@@ -507,6 +537,8 @@ class Adversarial(Method):
         }
         if self.g2 is not None:
             state["g2"] = self.g2.state_dict()
+        if self.online is not None:
+            state["online"] = self.online.state_dict()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -520,3 +552,5 @@ class Adversarial(Method):
         self.absorbing.load_state_dict(state["absorbing"])
         if self.g2 is not None:
             self.g2.load_state_dict(state["g2"])
+        if self.online is not None:
+            self.online.load_state_dict(state["online"])
