@@ -253,3 +253,40 @@ def test_d1_online_without_a_query_strategy_is_refused() -> None:
 
     with pytest.raises(OptionError, match=r"d1_online .* needs a query strategy"):
         AdversarialConfig(strategy="none", d1_online=True)
+
+
+def test_importance_weighted_queries_put_every_held_sample_in_d_w2s_positives(
+    tmp_path: Path,
+) -> None:
+    """``queried_weights = "importance"``: every held queried sample is a D_w2 positive,
+    weighed by exp(logit) of the updated D_w1 on its revealed view, mean 1 and in
+    D_w1's order; ``queried_share`` sets their weight together."""
+    demos, evolving = _data(tmp_path)
+    config = replace(AdversarialConfig(), importance_weights=False, rejection=False,
+                     warm_start=False, strategy="random", buffer_size=100, d1_online=True,
+                     queried_weights="importance")  # gail-rand  # fmt: skip
+    method = Adversarial(config, name="gail-rand")
+    _train(method, demos, evolving, Budget(1.0))
+    assert method.online is not None and method.online.updates >= 1
+    n_pi1, held = len(evolving), method.online.revealed.arrays()
+    weights = method.positives().weights
+    assert len(weights) == n_pi1 + len(held["obs"]) == n_pi1 + 100
+    queried = weights[n_pi1:]
+    assert abs(float(queried.mean()) - 1) < 1e-5 and float(queried.std()) > 0
+    assert method.d1 is not None
+    logits = method.d1.logits(method.d1.prepare(held["views"]), torch.as_tensor(held["actions"]))
+    order = torch.argsort(logits)
+    assert torch.all(queried[order][1:] >= queried[order][:-1] - 1e-6)  # D_w1's order
+    assert 0 < method.metrics()["queries/importance_ess"] <= 1
+    method.config = replace(method.config, queried_share=0.3)
+    weights = method.positives().weights
+    assert abs(float(weights[n_pi1:].sum() / weights.sum()) - 0.3) < 1e-5
+
+
+def test_importance_weighted_queries_need_the_online_d_w1() -> None:
+    from hoil.errors import OptionError
+
+    with pytest.raises(OptionError, match=r"queried_weights=importance .* needs d1_online"):
+        AdversarialConfig(queried_weights="importance")
+    with pytest.raises(OptionError, match="queried_weights must be one of"):
+        AdversarialConfig(queried_weights="soft", d1_online=True)

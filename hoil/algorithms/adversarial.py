@@ -74,6 +74,7 @@ from hoil.errors import HoilError, OptionError
 from hoil.oracle import Budget
 
 POSITIVES = ("pi1", "demonstrations")
+QUERIED_WEIGHTS = ("threshold", "importance")
 
 
 @dataclass(frozen=True)
@@ -143,6 +144,14 @@ class AdversarialConfig:
     negatives, g1 is refitted to it, and every held queried sample is labelled
     again (:mod:`hoil.algorithms.online_expert_view`). ``False``: the paper's D_w1,
     fixed after its pretraining. Only for methods that query."""
+    queried_weights: str = "threshold"
+    """How the queried samples join D_w2's positives: ``threshold`` (the paper) the
+    ones labelled H, each weighing 1; ``importance`` (needs ``d1_online``) every held
+    queried sample, weighed by ``exp(logit D_w1)`` of its revealed view under the
+    updated D_w1, normalised and clipped as alpha (``weighting.clip``,
+    ``weighting.clip_rule``): the learner's own samples weighed towards the expert's
+    density, as alpha weighs pi_1's, where a threshold at 0.5 keeps next to none.
+    ``queried_share`` then sets their weight together, as for H."""
     consistent_normalization: bool = True
     """D_w2 sees the rollout's observations normalised with the statistics its
     positives are normalised with (the current ones); ``False``: as the policy saw
@@ -168,6 +177,12 @@ class AdversarialConfig:
         steps = self.d2_warm_start_steps
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
             raise OptionError(f"d2_warm_start_steps must be an integer >= 0, got {steps!r}")
+        if self.queried_weights not in QUERIED_WEIGHTS:
+            raise OptionError(f"queried_weights must be one of {', '.join(QUERIED_WEIGHTS)}, "
+                              f"got {self.queried_weights!r}")  # fmt: skip
+        if self.queried_weights == "importance" and not self.d1_online:
+            raise OptionError("queried_weights=importance weighs by the updated D_w1: "
+                              "it needs d1_online=true")  # fmt: skip
         if self.d1_online and self.strategy == "none":
             raise OptionError("d1_online learns from revealed views: it needs a query strategy")
         if self.positives not in POSITIVES:
@@ -487,17 +502,29 @@ class Adversarial(Method):
         obs = self.context.normalize_learner_obs(self._positive_obs_raw)
         own = Samples(torch.as_tensor(obs, dtype=torch.float32), self._positive_actions,
                       self._positive_weights)  # fmt: skip
-        if not len(self._queried):
+        queried, weights = self._queried_positives()
+        if not len(weights):
             return own
-        queried = self._queried.arrays()
         obs = self.context.normalize_learner_obs(queried["obs"])
-        weights = torch.ones(len(obs))
         share = self.config.queried_share
         if share is not None:  # together share / (1 - share) times pi_1's total weight
             weights *= share / (1 - share) * float(own.weights.sum()) / len(obs)
         extra = Samples(torch.as_tensor(obs, dtype=torch.float32),
                         torch.as_tensor(queried["actions"]), weights)  # fmt: skip
         return Samples(*(torch.cat([a, b.to(a.dtype)]) for a, b in zip(own, extra, strict=True)))
+
+    def _queried_positives(self) -> tuple[dict[str, np.ndarray], torch.Tensor]:
+        """The queried samples among D_w2's positives (raw ``obs``, ``actions``) and
+        their weights ``(n,)`` before ``queried_share``: the H samples, each 1, or
+        (``queried_weights = "importance"``) every held one, importance-weighted."""
+        if self.config.queried_weights == "importance" and self.online is not None:
+            if not len(self.online.revealed):
+                return {}, torch.ones(0)
+            w = self.config.weighting
+            held, weights, ess = self.online.weighted(w.clip, w.clip_rule)
+            self._metrics["queries/importance_ess"] = ess
+            return held, weights
+        return self._queried.arrays(), torch.ones(len(self._queried))
 
     # ------------------------------------------------- H/O/N labels (diagnostics)
 

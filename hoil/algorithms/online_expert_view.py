@@ -15,7 +15,13 @@ and every held revealed sample is labelled again, so that D_w2's queried
 positives and g2's buffer follow the current D_w1.
 
 alpha stays as it was computed at setup: it weighs pi_1's samples by
-``rho_E / rho_pi1``, which the updated D_w1 no longer estimates.
+``rho_E / rho_pi1``, which the updated D_w1 no longer estimates. What the updated
+D_w1 estimates instead, ``rho_E`` against the learner's revealed samples (and
+pi_1's), is the importance weight of those samples themselves
+(:meth:`OnlineExpertView.weighted`, ``AdversarialConfig.queried_weights =
+"importance"``): every revealed sample then joins D_w2's positives with the weight
+``exp(logit D_w1)``, normalised and clipped as alpha is, instead of the H samples
+alone with weight 1.
 
 Every view held here came through :meth:`hoil.oracle.QueryOracle.reveal`; the
 learner's policy never reads them.
@@ -31,7 +37,7 @@ import torch
 from hoil.algorithms.buffers import FifoBuffer
 from hoil.algorithms.discriminator import Samples
 from hoil.algorithms.rejection import Labeller, RejectionModel
-from hoil.algorithms.weighting import ExpertViewDiscriminator
+from hoil.algorithms.weighting import ExpertViewDiscriminator, importance_weights
 
 
 class OnlineExpertView:
@@ -107,6 +113,18 @@ class OnlineExpertView:
             "labels": labels.numpy(),
             "targets": (d1.numpy() > 0.5).astype(np.float32),
         }
+
+    def weighted(self, clip: float, rule: str) -> tuple[dict[str, np.ndarray], torch.Tensor, float]:
+        """Every held sample (raw ``obs``, ``actions``, oldest first) with its importance
+        weight ``(n,)``: ``exp(logit D_w1)`` of its expert view, normalised to mean 1
+        and clipped by ``rule`` at ``clip`` (as alpha,
+        :func:`~hoil.algorithms.weighting.importance_weights`), and the weights'
+        effective sample size as a fraction of ``n``."""
+        held = self.revealed.arrays()
+        actions = torch.as_tensor(held["actions"])
+        logits = self.d1.logits(self.d1.prepare(held["views"]), actions)
+        weights, ess = importance_weights(logits, clip, rule)
+        return {"obs": held["obs"], "actions": held["actions"]}, weights, ess
 
     def state_dict(self) -> dict[str, Any]:
         """What changed since setup: D_w1 and g1 with their optimisers, the held samples."""
