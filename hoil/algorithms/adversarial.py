@@ -35,7 +35,10 @@ Each rollout, Algorithm 2 (:meth:`Adversarial.on_rollout`):
 
 1. Query: the strategy picks samples within the budget released so far; D_w1
    (and g1) label their revealed expert views H/O/N; H samples join D_w2's
-   positives, every queried sample joins g2's buffer.
+   positives, every queried sample joins g2's buffer. With ``d1_online`` D_w1
+   and g1 also learn from the revealed views, and with ``queried_weights =
+   "importance"`` every held queried sample is a positive, importance-weighted
+   (options; :mod:`hoil.algorithms.online_expert_view`).
 2. Every ``update_every``-th rollout, D_w2 is updated (Eq. 9).
 3. The rollout's rewards from D_w2 (and its absorbing state's logit).
 
