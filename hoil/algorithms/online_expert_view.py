@@ -23,6 +23,10 @@ pi_1's), is the importance weight of those samples themselves
 ``exp(logit D_w1)``, normalised and clipped as alpha is, instead of the H samples
 alone with weight 1.
 
+Measured on Swimmer (``benchmarks/results/ablation-swimmer-1M-d1-online/``), the
+updated D_w1 called 0-1.5% of the revealed views expert, so H emptied, and
+neither option raised IWRE: both stay off by default.
+
 Every view held here came through :meth:`hoil.oracle.QueryOracle.reveal`; the
 learner's policy never reads them.
 """
