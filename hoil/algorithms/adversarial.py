@@ -70,6 +70,7 @@ from hoil.algorithms.training import fit_minibatches
 from hoil.algorithms.weighting import (
     ExpertViewDiscriminator,
     WeightingConfig,
+    fit_g1,
     pi1_alpha,
     pretrained_d1,
 )
@@ -305,12 +306,8 @@ class Adversarial(Method):
     def _fit_g1(self, context: LearnerContext, d1: ExpertViewDiscriminator) -> RejectionModel:
         c = self.config
         g1 = self._rejection_model(context.demonstrations.observations.shape[1:], context)
-        demos, pi1 = d1.demonstrations, d1.pi1
-        obs = torch.cat([demos.obs, pi1.obs])
-        actions = torch.cat([demos.actions, pi1.actions.to(demos.actions.dtype)])
-        targets = torch.cat([torch.ones(len(demos)), torch.zeros(len(pi1))])
         steps = c.rejection_image_pretrain_steps if d1.image else c.rejection_pretrain_steps
-        stats = g1.fit(d1.logits(obs, actions), obs, actions, targets, None, steps)
+        stats = fit_g1(g1, d1, d1.pi1, steps)
         self._metrics.update({f"g1/{k}": v for k, v in stats.items()})
         return g1
 

@@ -41,7 +41,12 @@ import torch
 from hoil.algorithms.buffers import FifoBuffer
 from hoil.algorithms.discriminator import Samples
 from hoil.algorithms.rejection import Labeller, RejectionModel
-from hoil.algorithms.weighting import ExpertViewDiscriminator, importance_weights
+from hoil.algorithms.weighting import (
+    ExpertViewDiscriminator,
+    fit_g1,
+    importance_weights,
+    joined,
+)
 
 
 class OnlineExpertView:
@@ -80,26 +85,20 @@ class OnlineExpertView:
         ``d1_online/`` and ``g1_online/`` numbers."""
         held = self.revealed.arrays()
         views = self.d1.prepare(held["views"])
-        actions = torch.as_tensor(held["actions"])
         own = self.d1.negatives()
         pick = torch.randperm(len(own), generator=self.generator)[: len(views)]
-        negatives = Samples(
-            torch.cat([views.to(own.obs.dtype), own.obs[pick]]),
-            torch.cat([actions.to(own.actions.dtype), own.actions[pick]]),
-            torch.ones(len(views) + len(pick)),
-        )
+        revealed = Samples(views.to(own.obs.dtype), torch.as_tensor(held["actions"]),
+                           torch.ones(len(views)))  # fmt: skip
+        negatives = joined(revealed, Samples(own.obs[pick], own.actions[pick], own.weights[pick]))
         stats = {f"d1_online/{k}": v for k, v in self.d1.trainer.fit(
             self.d1.demonstrations, negatives).items()}  # fmt: skip
         stats["d1_online/revealed_above_half"] = float(
-            (torch.sigmoid(self.d1.logits(views, actions)) > 0.5).float().mean()
+            (torch.sigmoid(self.d1.logits(revealed.obs, revealed.actions)) > 0.5).float().mean()
         )
         if self.g1 is not None:
-            demos = self.d1.demonstrations
-            obs = torch.cat([demos.obs, negatives.obs.to(demos.obs.dtype)])
-            acts = torch.cat([demos.actions, negatives.actions.to(demos.actions.dtype)])
-            targets = torch.cat([torch.ones(len(demos)), torch.zeros(len(negatives))])
-            steps = self.g1_epochs * -(-len(obs) // self.g1.batch_size)
-            fitted = self.g1.fit(self.d1.logits(obs, acts), obs, acts, targets, None, steps)
+            steps = self.g1_epochs * -(-(len(self.d1.demonstrations) + len(negatives))
+                                       // self.g1.batch_size)  # fmt: skip
+            fitted = fit_g1(self.g1, self.d1, negatives, steps)
             stats.update({f"g1_online/{k}": v for k, v in fitted.items()})
         self.new = 0
         self.updates += 1

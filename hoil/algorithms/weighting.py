@@ -32,6 +32,7 @@ from gymnasium import spaces
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
 from hoil.algorithms.nets import ObsActDiscriminator, batched_logits, is_image
 from hoil.algorithms.options import check_option_ranges
+from hoil.algorithms.rejection import RejectionModel
 from hoil.data.containers import Demonstrations, EvolvingData
 from hoil.errors import OptionError
 
@@ -141,7 +142,7 @@ class ExpertViewDiscriminator:
 
     def negatives(self) -> Samples:
         """D_w1's negatives: pi_1's samples, then the reference data's."""
-        return _joined(self.pi1, self.reference)
+        return joined(self.pi1, self.reference)
 
     def pretrain(self, steps: int) -> dict[str, float]:
         """Eq. 5: expert demonstrations (1) against pi_1 (and the reference) under O_E (0)."""
@@ -164,10 +165,10 @@ class ExpertViewDiscriminator:
             train_r, held_r = _subset(self.reference, kept), _subset(self.reference, held_out)
         train = (
             _subset(self.demonstrations, train_d),
-            _joined(_subset(self.pi1, train_p), train_r),
+            joined(_subset(self.pi1, train_p), train_r),
         )
         held_pi1 = _subset(self.pi1, held_p)
-        held = (_subset(self.demonstrations, held_d), _joined(held_pi1, held_r))
+        held = (_subset(self.demonstrations, held_d), joined(held_pi1, held_r))
         best, best_state, best_step, waited, done = np.inf, None, 0, 0, 0
         stats: dict[str, float] = {}
         while done < max_steps and waited < config.patience:
@@ -301,13 +302,26 @@ def _samples(obs: torch.Tensor, actions: np.ndarray) -> Samples:
     return Samples(obs, torch.as_tensor(actions), torch.ones(len(obs)))
 
 
-def _joined(first: Samples, second: Samples | None) -> Samples:
+def joined(first: Samples, second: Samples | None) -> Samples:
     """``first`` then ``second`` (``first`` itself without a second)."""
     if second is None:
         return first
     actions = second.actions.to(first.actions.dtype)
     return Samples(torch.cat([first.obs, second.obs]), torch.cat([first.actions, actions]),
                    torch.cat([first.weights, second.weights]))  # fmt: skip
+
+
+def fit_g1(
+    g1: RejectionModel, d1: ExpertViewDiscriminator, negatives: Samples, steps: int
+) -> dict[str, float]:
+    """Fit g1 (Eq. 17) to ``d1``: the demonstrations (target 1) against ``negatives``
+    (target 0, already prepared O_E views), ``steps`` minibatches; returns g1's
+    numbers. Used at setup (pi_1's samples) and by the online D_w1 (the revealed
+    views with pi_1's)."""
+    demos = d1.demonstrations
+    both = joined(demos, negatives)
+    targets = torch.cat([torch.ones(len(demos)), torch.zeros(len(negatives))])
+    return g1.fit(d1.logits(both.obs, both.actions), both.obs, both.actions, targets, None, steps)
 
 
 def _subset(samples: Samples, index: np.ndarray) -> Samples:
