@@ -27,6 +27,9 @@ Setup, Algorithm 1 (:meth:`Adversarial.setup`):
 2. g1 by the selective loss (Eq. 17) against D_w1 (rejection only).
 3. D_w2; pi_1's ``(o_L, a)`` as its positives, weighted by alpha (Eq. 8) or 1;
    warm-started on them against pi_1's samples unweighted (``d2_warm_start_steps``).
+   With ``mapped_demonstrations`` (an option) the demonstrations, carried into O_L
+   by a map fitted on pi_1's paired samples (:mod:`hoil.algorithms.view_map`),
+   join the positives.
 4. g2 warm-started on pi_1's ``(o_L, a)`` with their three-way labels (rejection),
    reading the warm-started D_w2.
 5. pi_2 warm-started by weighted behaviour cloning of pi_1 (warm start).
@@ -59,7 +62,7 @@ from hoil.algorithms.bc import clone_pi1
 from hoil.algorithms.buffers import FifoBuffer
 from hoil.algorithms.core import LearnerContext, Method
 from hoil.algorithms.discriminator import DiscriminatorConfig, DiscriminatorTrainer, Samples
-from hoil.algorithms.nets import ObsActDiscriminator
+from hoil.algorithms.nets import ObsActDiscriminator, is_image
 from hoil.algorithms.online_expert_view import OnlineExpertView
 from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.queries import REJECTION_STRATEGIES, STRATEGIES, Querier, latent_candidates
@@ -67,6 +70,7 @@ from hoil.algorithms.rejection import H, Labeller, RejectionModel, three_way_lab
 from hoil.algorithms.rewards import AbsorbingState, RewardConfig, learned_reward, terminal_weight
 from hoil.algorithms.rollout import RolloutBatch, current_obs
 from hoil.algorithms.training import fit_minibatches
+from hoil.algorithms.view_map import ViewMap, ViewMapConfig
 from hoil.algorithms.weighting import (
     ExpertViewDiscriminator,
     WeightingConfig,
@@ -160,6 +164,14 @@ class AdversarialConfig:
     """D_w2 sees the rollout's observations normalised with the statistics its
     positives are normalised with (the current ones); ``False``: as the policy saw
     them, each step's own statistics (the earlier behaviour)."""
+    mapped_demonstrations: float | None = None
+    """The share of D_w2's positive weight that the demonstrations carry together,
+    carried into O_L by a map ``(o_E, a) -> o_L`` fitted on pi_1's paired samples at
+    setup (:mod:`hoil.algorithms.view_map`), each the same (in (0, 1)). ``None``:
+    none, the paper's positives (pi_1's and the queried H samples). Vector expert
+    views only; for every method with pi_1's positives."""
+    view_map: ViewMapConfig = field(default_factory=ViewMapConfig)
+    """The map of ``mapped_demonstrations``."""
 
     def __post_init__(self) -> None:
         check_option_ranges(
@@ -173,11 +185,12 @@ class AdversarialConfig:
         usable = sorted(set(STRATEGIES) - {"domain-confident"})  # it needs a domain classifier
         if self.strategy not in usable:
             raise OptionError(f"strategy must be one of {', '.join(usable)}, got {self.strategy!r}")
-        share = self.queried_share
-        if share is not None and not (
-            isinstance(share, int | float) and not isinstance(share, bool) and 0 < share < 1
-        ):
-            raise OptionError(f"queried_share must be a number in (0, 1) or none, got {share!r}")
+        for name in ("queried_share", "mapped_demonstrations"):
+            share = getattr(self, name)
+            if share is not None and not (
+                isinstance(share, int | float) and not isinstance(share, bool) and 0 < share < 1
+            ):
+                raise OptionError(f"{name} must be a number in (0, 1) or none, got {share!r}")
         steps = self.d2_warm_start_steps
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
             raise OptionError(f"d2_warm_start_steps must be an integer >= 0, got {steps!r}")
@@ -194,11 +207,15 @@ class AdversarialConfig:
                 f"positives must be one of {', '.join(POSITIVES)}, got {self.positives!r}"
             )
         if self.positives == "demonstrations" and (
-            self.importance_weights or self.rejection or self.warm_start or self.strategy != "none"
+            self.importance_weights
+            or self.rejection
+            or self.warm_start
+            or self.strategy != "none"
+            or self.mapped_demonstrations is not None
         ):
             raise OptionError(
                 "positives=demonstrations is homogeneous GAIL: it takes no importance "
-                "weights, rejection, warm start or queries"
+                "weights, rejection, warm start, queries or mapped demonstrations"
             )
 
 
@@ -284,6 +301,7 @@ class Adversarial(Method):
         self.d2 = DiscriminatorTrainer(net, c.discriminator, context.generator)  # 3. D_w2
         self._positive_obs_raw, actions, self._positive_weights = self._own_positives(context)
         self._positive_actions = torch.as_tensor(actions)
+        self._mapped = self._mapped_demonstrations(context)
         self.absorbing = self._absorbing_state(context)
         if c.d2_warm_start_steps and c.positives == "pi1":
             self._warm_start_d2()
@@ -330,9 +348,30 @@ class Adversarial(Method):
         self._metrics.update(stats)
         return evolving.learner_observations, evolving.actions, weights
 
+    def _mapped_demonstrations(self, context: LearnerContext) -> tuple[np.ndarray, Any] | None:
+        """``mapped_demonstrations``: the demonstrations' raw ``(o_L, a)``, their learner
+        views predicted by a map fitted on pi_1's paired samples; ``None`` when off."""
+        if self.config.mapped_demonstrations is None:
+            return None
+        demos, evolving = context.demonstrations, context.evolving
+        if is_image(demos.observations.shape[1:]):
+            raise HoilError(f"{self.name}: mapped_demonstrations needs vector expert views, "
+                            f"not images ({context.split.name})")  # fmt: skip
+        view_map = ViewMap(self.config.view_map, context.generator)
+        self._metrics.update(
+            view_map.fit(
+                evolving.expert_observations,
+                evolving.actions,
+                evolving.episode_starts,
+                evolving.learner_observations,
+            )
+        )
+        mapped = view_map(demos.observations, demos.actions, demos.episode_starts)
+        return mapped, demos.actions
+
     def _warm_start_d2(self) -> None:
         """D_w2 on pi_1's data: its positives against the same samples unweighted."""
-        positives = self.positives()
+        positives = self._own_samples()
         negatives = Samples(positives.obs, positives.actions, torch.ones(len(positives)))
         stats = self.d2.fit(positives, negatives, steps=self.config.d2_warm_start_steps)
         self._metrics.update({f"d2_warm_start/{k}": v for k, v in stats.items()})
@@ -356,7 +395,7 @@ class Adversarial(Method):
         labels, _ = self.labeller.prepared(self.d1.pi1.obs, self.d1.pi1.actions)
         self._metrics.update({f"pi1/share_{n}": float((labels == v).float().mean())
                               for n, v in (("H", 1), ("O", 0), ("N", -1))})  # fmt: skip
-        positives = self.positives()
+        positives = self._own_samples()  # pi_1's, in the order of its labels
         d_logits = self.d2.logits(positives.obs, positives.actions)
         stats = g2.fit(d_logits, positives.obs, positives.actions, (labels == H).float(), labels,
                        c.rejection_pretrain_steps)  # fmt: skip
@@ -497,21 +536,39 @@ class Adversarial(Method):
         return float("nan") if last is None else float(last.detach())
 
     def positives(self) -> Samples:
-        """D_w2's positives: its own (pi_1's, weighted) and the queried H samples, all
+        """D_w2's positives: its own (pi_1's, weighted), the mapped demonstrations (an
+        option) and the queried H samples, all normalised with the policy's current
+        statistics."""
+        own = self._own_samples()
+        total = float(own.weights.sum())
+        parts = [own]
+        if self._mapped is not None:  # together share / (1 - share) times pi_1's total
+            share = self.config.mapped_demonstrations
+            assert share is not None
+            obs, actions = self._mapped
+            each = share / (1 - share) * total / len(obs)
+            parts.append(self._normalised(obs, actions, torch.full((len(obs),), each)))
+        queried, weights = self._queried_positives()
+        if len(weights):
+            share = self.config.queried_share
+            if share is not None:  # together share / (1 - share) times pi_1's total weight
+                weights *= share / (1 - share) * total / len(weights)
+            parts.append(self._normalised(queried["obs"], queried["actions"], weights))
+        if len(parts) == 1:
+            return own
+        return Samples(*(torch.cat([p[i].to(own[i].dtype) for p in parts]) for i in range(3)))
+
+    def _own_samples(self) -> Samples:
+        """D_w2's own positives (pi_1's, or the demonstrations for homogeneous GAIL),
         normalised with the policy's current statistics."""
         obs = self.context.normalize_learner_obs(self._positive_obs_raw)
-        own = Samples(torch.as_tensor(obs, dtype=torch.float32), self._positive_actions,
-                      self._positive_weights)  # fmt: skip
-        queried, weights = self._queried_positives()
-        if not len(weights):
-            return own
-        obs = self.context.normalize_learner_obs(queried["obs"])
-        share = self.config.queried_share
-        if share is not None:  # together share / (1 - share) times pi_1's total weight
-            weights *= share / (1 - share) * float(own.weights.sum()) / len(obs)
-        extra = Samples(torch.as_tensor(obs, dtype=torch.float32),
-                        torch.as_tensor(queried["actions"]), weights)  # fmt: skip
-        return Samples(*(torch.cat([a, b.to(a.dtype)]) for a, b in zip(own, extra, strict=True)))
+        return Samples(torch.as_tensor(obs, dtype=torch.float32), self._positive_actions,
+                       self._positive_weights)  # fmt: skip
+
+    def _normalised(self, raw_obs: np.ndarray, actions: Any, weights: torch.Tensor) -> Samples:
+        obs = self.context.normalize_learner_obs(raw_obs)
+        return Samples(torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(actions),
+                       weights)  # fmt: skip
 
     def _queried_positives(self) -> tuple[dict[str, np.ndarray], torch.Tensor]:
         """The queried samples among D_w2's positives (raw ``obs``, ``actions``) and
