@@ -12,6 +12,7 @@ import torch
 
 from hoil.algorithms.adversarial import PRESETS, Adversarial, AdversarialConfig
 from hoil.algorithms.core import PPOConfig, build_learner
+from hoil.algorithms.rewards import terminal_weight
 from hoil.algorithms.view_map import ViewMap, ViewMapConfig, r_squared, windowed
 from hoil.data.datasets import load_demonstrations, load_evolving
 from hoil.errors import HoilError, OptionError
@@ -77,7 +78,7 @@ def test_mapped_demonstrations_carry_their_share_of_d_w2s_positives(tmp_path: Pa
     demos = load_demonstrations("Hopper", 3, policy=str(expert), cache=tmp_path)
     evolving = load_evolving("Hopper", 3, policy=str(weak), cache=tmp_path)
     fast = ViewMapConfig(steps=200)
-    weights = {}
+    weights, rates = {}, {}
     for share in (None, 0.3):
         method = Adversarial(
             replace(PRESETS["gail"], mapped_demonstrations=share, view_map=fast), "gail"
@@ -85,6 +86,7 @@ def test_mapped_demonstrations_carry_their_share_of_d_w2s_positives(tmp_path: Pa
         torch.manual_seed(0)
         build_learner("Hopper", method, demos, evolving, Budget(0.0), PPO, seed=5)
         weights[share] = method.positives().weights
+        rates[share] = method.absorbing.positive_rate
         if share is not None:
             assert "view_map/r2_fitted" in method.metrics()
             mapped_obs = method.positives().obs[len(evolving) :]
@@ -97,6 +99,12 @@ def test_mapped_demonstrations_carry_their_share_of_d_w2s_positives(tmp_path: Pa
     mapped = weights[0.3][n:]
     assert torch.all(mapped == mapped[0])
     assert abs(float(mapped.sum() / weights[0.3].sum()) - 0.3) < 1e-6
+    # the absorbing state's positive side counts the demonstrations' terminations too
+    assert demos.terminated is not None and demos.terminated.any()  # a random "expert" falls
+    ends = terminal_weight(evolving.episode_starts, evolving.terminated, weights[None].numpy())
+    assert rates[None] == pytest.approx(ends / float(weights[None].sum()))
+    ends += terminal_weight(demos.episode_starts, demos.terminated, mapped.numpy())
+    assert rates[0.3] == pytest.approx(ends / float(weights[0.3].sum()))
 
 
 @pytest.mark.parametrize("share", [0, 1, 1.5, -0.2, True, "half"])

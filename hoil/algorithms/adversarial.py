@@ -348,26 +348,26 @@ class Adversarial(Method):
         self._metrics.update(stats)
         return evolving.learner_observations, evolving.actions, weights
 
-    def _mapped_demonstrations(self, context: LearnerContext) -> tuple[np.ndarray, Any] | None:
+    def _mapped_demonstrations(
+        self, context: LearnerContext
+    ) -> tuple[np.ndarray, Any, torch.Tensor] | None:
         """``mapped_demonstrations``: the demonstrations' raw ``(o_L, a)``, their learner
-        views predicted by a map fitted on pi_1's paired samples; ``None`` when off."""
-        if self.config.mapped_demonstrations is None:
+        views predicted by a map fitted on pi_1's paired samples, and their weights
+        ``(n,)``, each the same, together ``share / (1 - share)`` times the weight of
+        D_w2's own positives; ``None`` when off."""
+        share = self.config.mapped_demonstrations
+        if share is None:
             return None
         demos, evolving = context.demonstrations, context.evolving
         if is_image(demos.observations.shape[1:]):
             raise HoilError(f"{self.name}: mapped_demonstrations needs vector expert views, "
                             f"not images ({context.split.name})")  # fmt: skip
         view_map = ViewMap(self.config.view_map, context.generator)
-        self._metrics.update(
-            view_map.fit(
-                evolving.expert_observations,
-                evolving.actions,
-                evolving.episode_starts,
-                evolving.learner_observations,
-            )
-        )
+        paired = (evolving.expert_observations, evolving.actions, evolving.episode_starts)
+        self._metrics.update(view_map.fit(*paired, evolving.learner_observations))
         mapped = view_map(demos.observations, demos.actions, demos.episode_starts)
-        return mapped, demos.actions
+        each = share / (1 - share) * float(self._positive_weights.sum()) / len(mapped)
+        return mapped, demos.actions, torch.full((len(mapped),), each)
 
     def _warm_start_d2(self) -> None:
         """D_w2 on pi_1's data: its positives against the same samples unweighted."""
@@ -377,15 +377,20 @@ class Adversarial(Method):
         self._metrics.update({f"d2_warm_start/{k}": v for k, v in stats.items()})
 
     def _absorbing_state(self, context: LearnerContext) -> AbsorbingState:
-        """The absorbing state's positive side: D_w2's own positives' episodes that ended
-        by termination, each weighing what its last sample weighs (alpha for IW)."""
+        """The absorbing state's positive side: D_w2's own positives' episodes (and the
+        mapped demonstrations') that ended by termination, each weighing what its last
+        sample weighs (alpha for IW)."""
         data = context.demonstrations if self.config.positives == "demonstrations" else (
             context.evolving
         )  # fmt: skip
         weights = self._positive_weights.numpy()
         terminal = terminal_weight(data.episode_starts, data.terminated, weights)
-        return AbsorbingState(terminal, float(weights.sum()),
-                              memory=self.config.reward.termination_memory)  # fmt: skip
+        total = float(weights.sum())
+        if self._mapped is not None:  # the mapped demonstrations' episodes, at their weight
+            demos, mapped = context.demonstrations, self._mapped[2].numpy()
+            terminal += terminal_weight(demos.episode_starts, demos.terminated, mapped)
+            total += float(mapped.sum())
+        return AbsorbingState(terminal, total, memory=self.config.reward.termination_memory)
 
     def _warm_start_g2(self, context: LearnerContext) -> RejectionModel:
         """g2 on pi_1's ``(o_L, a)``, targets and labels from D_w1 and g1 on their O_E."""
@@ -542,12 +547,8 @@ class Adversarial(Method):
         own = self._own_samples()
         total = float(own.weights.sum())
         parts = [own]
-        if self._mapped is not None:  # together share / (1 - share) times pi_1's total
-            share = self.config.mapped_demonstrations
-            assert share is not None
-            obs, actions = self._mapped
-            each = share / (1 - share) * total / len(obs)
-            parts.append(self._normalised(obs, actions, torch.full((len(obs),), each)))
+        if self._mapped is not None:
+            parts.append(self._normalised(*self._mapped))
         queried, weights = self._queried_positives()
         if len(weights):
             share = self.config.queried_share
