@@ -60,7 +60,7 @@ def episodes_of(split: Any, policy: str, episodes: int, seed: int) -> list[tuple
     return out
 
 
-def joined(episodes: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
+def end_to_end(episodes: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
     """The episodes end to end: ``(o_E, actions, episode offsets, o_L)``."""
     starts = np.cumsum([0, *(len(e[0]) for e in episodes)])
     expert, learner, actions = (np.concatenate([e[i] for e in episodes]) for i in range(3))
@@ -85,13 +85,16 @@ def main(argv: list[str] | None = None) -> int:
     names = [split.feature_names[i] for i in split.learner_indices]
     header = ["map", "data", *names]
     rows = []
-    pi1_truth, expert_truth = joined(train)[3], joined(expert)[3]
+    train_data, tests = (
+        end_to_end(train),
+        {"pi_1 held out": end_to_end(held), "expert": end_to_end(expert)},
+    )
+    pi1_truth, expert_truth = train_data[3], tests["expert"][3]
     for window in args.windows:
         torch.manual_seed(args.seed)
         view_map = ViewMap(ViewMapConfig(window=window), torch.Generator().manual_seed(args.seed))
-        view_map.fit(*joined(train))
-        for label, data in (("pi_1 held out", held), ("expert", expert)):
-            *inputs, truth = joined(data)
+        view_map.fit(*train_data)
+        for label, (*inputs, truth) in tests.items():
             scores = r_squared(view_map(*inputs), truth)
             rows.append([f"window {window}", label, *(f"{s:.2f}" for s in scores)])
             print(" | ".join(rows[-1]), flush=True)

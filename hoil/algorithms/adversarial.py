@@ -562,11 +562,12 @@ class Adversarial(Method):
     def _own_samples(self) -> Samples:
         """D_w2's own positives (pi_1's, or the demonstrations for homogeneous GAIL),
         normalised with the policy's current statistics."""
-        obs = self.context.normalize_learner_obs(self._positive_obs_raw)
-        return Samples(torch.as_tensor(obs, dtype=torch.float32), self._positive_actions,
-                       self._positive_weights)  # fmt: skip
+        return self._normalised(self._positive_obs_raw, self._positive_actions,
+                                self._positive_weights)  # fmt: skip
 
     def _normalised(self, raw_obs: np.ndarray, actions: Any, weights: torch.Tensor) -> Samples:
+        """Samples of raw learner views ``(n, *O_L)``, normalised with the policy's
+        current statistics, their actions and weights ``(n,)``."""
         obs = self.context.normalize_learner_obs(raw_obs)
         return Samples(torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(actions),
                        weights)  # fmt: skip

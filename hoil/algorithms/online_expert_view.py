@@ -46,6 +46,7 @@ from hoil.algorithms.weighting import (
     fit_g1,
     importance_weights,
     joined,
+    subset,
 )
 
 
@@ -89,7 +90,7 @@ class OnlineExpertView:
         pick = torch.randperm(len(own), generator=self.generator)[: len(views)]
         revealed = Samples(views.to(own.obs.dtype), torch.as_tensor(held["actions"]),
                            torch.ones(len(views)))  # fmt: skip
-        negatives = joined(revealed, Samples(own.obs[pick], own.actions[pick], own.weights[pick]))
+        negatives = joined(revealed, subset(own, pick))
         stats = {f"d1_online/{k}": v for k, v in self.d1.trainer.fit(
             self.d1.demonstrations, negatives).items()}  # fmt: skip
         stats["d1_online/revealed_above_half"] = float(

@@ -162,13 +162,13 @@ class ExpertViewDiscriminator:
         if self.reference is not None:
             assert self.reference_starts is not None
             kept, held_out = _episode_split(self.reference_starts, config.held_out)
-            train_r, held_r = _subset(self.reference, kept), _subset(self.reference, held_out)
+            train_r, held_r = subset(self.reference, kept), subset(self.reference, held_out)
         train = (
-            _subset(self.demonstrations, train_d),
-            joined(_subset(self.pi1, train_p), train_r),
+            subset(self.demonstrations, train_d),
+            joined(subset(self.pi1, train_p), train_r),
         )
-        held_pi1 = _subset(self.pi1, held_p)
-        held = (_subset(self.demonstrations, held_d), joined(held_pi1, held_r))
+        held_pi1 = subset(self.pi1, held_p)
+        held = (subset(self.demonstrations, held_d), joined(held_pi1, held_r))
         best, best_state, best_step, waited, done = np.inf, None, 0, 0, 0
         stats: dict[str, float] = {}
         while done < max_steps and waited < config.patience:
@@ -324,7 +324,8 @@ def fit_g1(
     return g1.fit(d1.logits(both.obs, both.actions), both.obs, both.actions, targets, None, steps)
 
 
-def _subset(samples: Samples, index: np.ndarray) -> Samples:
+def subset(samples: Samples, index: np.ndarray | torch.Tensor) -> Samples:
+    """The samples at ``index`` ``(k,)``, in its order."""
     idx = torch.as_tensor(index)
     return Samples(samples.obs[idx], samples.actions[idx], samples.weights[idx])
 
