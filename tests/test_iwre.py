@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from hoil.algorithms.adversarial import Adversarial, AdversarialConfig
+from hoil.algorithms.adversarial import PRESETS, Adversarial, AdversarialConfig
 from hoil.algorithms.core import PPOConfig, build_learner
 from hoil.algorithms.weighting import WeightingConfig
 from hoil.data.datasets import load_demonstrations, load_evolving
+from hoil.errors import OptionError
 from hoil.oracle import Budget
 from hoil.testing import random_zoo_policy
 
@@ -290,3 +291,32 @@ def test_importance_weighted_queries_need_the_online_d_w1() -> None:
         AdversarialConfig(queried_weights="importance")
     with pytest.raises(OptionError, match="queried_weights must be one of"):
         AdversarialConfig(queried_weights="soft", d1_online=True)
+
+
+def test_the_warm_start_keeps_the_initial_spread_only_when_asked(tmp_path: Path) -> None:
+    """Both clones move pi_2's mean actions towards pi_1's; the default also fits the
+    log std (shrinking it), ``warm_start_keeps_std`` leaves it at its initial value."""
+    demos, evolving = _data(tmp_path)
+    cheap = replace(PRESETS["gail"], bc_steps=300, d2_warm_start_steps=0)  # no D_w1 to fit
+    obs = torch.as_tensor(evolving.learner_observations[:64], dtype=torch.float32)
+    policies = {}
+    for keep in (None, False, True):
+        config = replace(cheap, warm_start=keep is not None, warm_start_keeps_std=bool(keep))
+        torch.manual_seed(0)
+        _, context = build_learner("Hopper", Adversarial(config, "gail"), demos, evolving,
+                                   Budget(0), PPO, seed=5)  # fmt: skip
+        policy = context.policy
+        mean = policy.get_distribution(policy.obs_to_tensor(context.normalize_learner_obs(
+            obs.numpy()))[0]).distribution.mean.detach()  # fmt: skip
+        policies[keep] = (mean, policy.log_std.detach().clone())
+    unwarmed_mean, initial_std = policies[None]
+    assert torch.all(initial_std == 0.0)  # log_std_init
+    assert torch.all(policies[False][1] < -0.05)  # max-likelihood shrinks the spread
+    torch.testing.assert_close(policies[True][1], initial_std, rtol=0, atol=0)
+    for keep in (False, True):
+        assert not torch.allclose(policies[keep][0], unwarmed_mean, atol=1e-3)
+
+
+def test_keeping_the_spread_is_refused_without_a_warm_start() -> None:
+    with pytest.raises(OptionError, match="warm_start_keeps_std"):
+        AdversarialConfig(warm_start=False, warm_start_keeps_std=True)

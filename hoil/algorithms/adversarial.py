@@ -105,6 +105,12 @@ class AdversarialConfig:
     D_w1 > 0.5)."""
     warm_start: bool = True
     """Behaviour-clone pi_2 from pi_1's learner view before training."""
+    warm_start_keeps_std: bool = False
+    """The warm start clones pi_1's mean actions only and leaves pi_2's log std at its
+    initial value (``log_std_init``), so that PPO explores from pi_1's actions as
+    widely as an unwarmed learner does from its random ones. ``False``: the clone
+    fits the log std too (max-likelihood shrinks it to pi_1's residual spread, about
+    half the initial one on Hopper). Continuous actions only."""
     strategy: str = "rejection-guided"
     """Query strategy (:mod:`hoil.algorithms.queries`; ``none``: never query)."""
     positives: str = "pi1"
@@ -200,6 +206,9 @@ class AdversarialConfig:
         if self.queried_weights == "importance" and not self.d1_online:
             raise OptionError("queried_weights=importance weighs by the updated D_w1: "
                               "it needs d1_online=true")  # fmt: skip
+        if self.warm_start_keeps_std and not self.warm_start:
+            raise OptionError("warm_start_keeps_std is a setting of the warm start: "
+                              "it needs warm_start=true")  # fmt: skip
         if self.d1_online and self.strategy == "none":
             raise OptionError("d1_online learns from revealed views: it needs a query strategy")
         if self.positives not in POSITIVES:
@@ -284,6 +293,9 @@ class Adversarial(Method):
                 f"{self.name}: {c.strategy} queries need the rejection models; "
                 "set rejection=true or choose another strategy"
             )
+        if c.warm_start and c.warm_start_keeps_std and not hasattr(context.policy, "log_std"):
+            raise HoilError(f"{self.name}: warm_start_keeps_std needs a Gaussian policy "
+                            "(continuous actions)")  # fmt: skip
         # raw o_L: each use normalises them with the policy's current statistics
         self._queried = FifoBuffer(c.buffer_size, ("obs", "actions"))  # H: D_w2's positives
         self._g2_buffer = FifoBuffer(c.buffer_size, ("obs", "actions", "labels", "targets"))
@@ -309,8 +321,9 @@ class Adversarial(Method):
             self.g2 = self._warm_start_g2(context)  # 4. g2
         if c.warm_start:  # 5. pi_2
             self._metrics["warm_start/bc_loss"] = clone_pi1(
-                context, self._positive_weights, c.bc_steps, c.bc_batch_size, c.learning_rate
-            )
+                context, self._positive_weights, c.bc_steps, c.bc_batch_size, c.learning_rate,
+                fit_log_std=not c.warm_start_keeps_std,
+            )  # fmt: skip
         if self.d1 is not None:
             self._metrics["time/pretrain_s"] = round(time.monotonic() - started, 1)
 

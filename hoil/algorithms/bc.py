@@ -22,6 +22,7 @@ from hoil.algorithms.options import check_option_ranges
 from hoil.algorithms.rollout import RolloutBatch
 from hoil.algorithms.training import fit_minibatches
 from hoil.algorithms.weighting import WeightingConfig, pi1_alpha, pretrained_d1
+from hoil.errors import HoilError
 
 
 def behaviour_clone(
@@ -33,12 +34,16 @@ def behaviour_clone(
     batch_size: int,
     learning_rate: float,
     generator: torch.Generator,
+    fit_log_std: bool = True,
 ) -> float:
     """``steps`` minibatches of weighted max-likelihood on ``(obs, actions)``; the last loss.
 
     ``obs``: ``(n, *O_L)`` normalised as the policy sees them; ``actions``:
     ``(n, *A)``; ``weights``: ``(n,)``. Only the actor's parameters move (the
-    value head's loss is not part of it).
+    value head's loss is not part of it). ``fit_log_std=False`` leaves a Gaussian
+    policy's state-independent ``log_std`` where it is: the clone takes the mean
+    actions only, and keeps the spread it started with (a policy without one,
+    e.g. a categorical one, is refused).
     """
 
     def loss_of(idx: torch.Tensor) -> torch.Tensor:
@@ -46,7 +51,13 @@ def behaviour_clone(
         w = weights[idx]
         return -(w * log_prob).sum() / w.sum().clamp_min(1e-8)
 
-    optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+    params = dict(policy.named_parameters())
+    if not fit_log_std:
+        if "log_std" not in params:
+            raise HoilError("keeping the log std while cloning needs a Gaussian policy "
+                            "(continuous actions)")  # fmt: skip
+        del params["log_std"]
+    optimizer = torch.optim.Adam(params.values(), lr=learning_rate)
     policy.set_training_mode(True)
     loss = fit_minibatches(optimizer, loss_of, len(obs), batch_size, steps, generator)
     policy.set_training_mode(False)
@@ -54,10 +65,16 @@ def behaviour_clone(
 
 
 def clone_pi1(
-    context: LearnerContext, weights: torch.Tensor, steps: int, batch_size: int, lr: float
+    context: LearnerContext,
+    weights: torch.Tensor,
+    steps: int,
+    batch_size: int,
+    lr: float,
+    fit_log_std: bool = True,
 ) -> float:
     """Weighted behaviour cloning of pi_1's learner-view (o_L, a) into ``context.policy``
-    (BC itself, and IWRE's warm start of pi_2); returns the last loss."""
+    (BC itself, and IWRE's warm start of pi_2); returns the last loss.
+    ``fit_log_std``: see :func:`behaviour_clone`."""
     obs = context.normalize_learner_obs(context.evolving.learner_observations)
     return behaviour_clone(
         context.policy,
@@ -68,6 +85,7 @@ def clone_pi1(
         batch_size,
         lr,
         context.generator,
+        fit_log_std,
     )
 
 
