@@ -8,12 +8,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from gymnasium import spaces
+from stable_baselines3.common.policies import ActorCriticPolicy
 
 from hoil.algorithms.adversarial import PRESETS, Adversarial, AdversarialConfig
+from hoil.algorithms.bc import behaviour_clone
 from hoil.algorithms.core import PPOConfig, build_learner
 from hoil.algorithms.weighting import WeightingConfig
 from hoil.data.datasets import load_demonstrations, load_evolving
-from hoil.errors import OptionError
+from hoil.errors import HoilError, OptionError
 from hoil.oracle import Budget
 from hoil.testing import random_zoo_policy
 
@@ -320,3 +323,12 @@ def test_the_warm_start_keeps_the_initial_spread_only_when_asked(tmp_path: Path)
 def test_keeping_the_spread_is_refused_without_a_warm_start() -> None:
     with pytest.raises(OptionError, match="warm_start_keeps_std"):
         AdversarialConfig(warm_start=False, warm_start_keeps_std=True)
+
+
+def test_keeping_the_spread_is_refused_for_a_policy_without_one() -> None:
+    policy = ActorCriticPolicy(spaces.Box(-1, 1, (3,)), spaces.Discrete(4), lambda _: 1e-3)
+    obs, actions = torch.zeros(8, 3), torch.zeros(8, dtype=torch.long)
+    with pytest.raises(HoilError, match="Gaussian policy"):
+        behaviour_clone(policy, obs, actions, torch.ones(8), 1, 4, 1e-3, torch.Generator(),
+                        fit_log_std=False)  # fmt: skip
+    behaviour_clone(policy, obs, actions, torch.ones(8), 1, 4, 1e-3, torch.Generator())
