@@ -22,7 +22,12 @@ from hoil.experiments.results.figures import (
     plot_mean_curves,
     query_efficiency_figure,
 )
-from hoil.experiments.results.tables import final_scores_markdown, score_table, trapezoid_area
+from hoil.experiments.results.tables import (
+    final_scores_markdown,
+    score_table,
+    scores_markdown,
+    trapezoid_area,
+)
 
 PNG = b"\x89PNG\r\n\x1a\n"
 SCORES = {  # final eval/normalised of iwre b0.25 d20, per env, seeds 0..3
@@ -32,6 +37,8 @@ SCORES = {  # final eval/normalised of iwre b0.25 d20, per env, seeds 0..3
 # By hand: the 8 scores sorted are 0.0 0.1 0.2 0.3 | 0.4 0.5 0.9 1.0 ... the middle
 # half is 0.2 0.3 0.4 0.5, so the IQM is 1.4 / 4 = 0.35; the mean is 3.4 / 8 = 0.425.
 IQM, MEAN = 0.35, 0.425
+# Hopper's alone: 0.1 0.3 | 0.5 0.9 ... the middle half is 0.3 0.5: IQM 0.4, mean 0.45.
+HOPPER_IQM, HOPPER_MEAN = 0.4, 0.45
 RETURNS = {0.0: 100.0, 0.25: 200.0, 0.5: 400.0}  # Hopper iwre d20: mean final return per budget
 # By hand: 0.25 * (100 + 200) / 2 + 0.25 * (200 + 400) / 2 = 37.5 + 75 = 112.5
 AREA = 112.5
@@ -90,14 +97,50 @@ def sweep(tmp_path: Path) -> Path:
 
 
 def test_iqm_and_ci_match_the_hand_computation(sweep: Path) -> None:
-    rows = {(r["method"], r["budget"], r["demos"]): r for r in score_table(collect_runs(sweep))}
-    row = rows[("iwre", 0.25, 20)]
-    assert row["tasks"] == ["Hopper-v5", "Swimmer-v5"]
+    alone = [r for r in collect_runs(sweep)
+             if (r.config["method"], r.setting("data.demos")) == ("iwre", 20)]  # fmt: skip
+    (row,) = score_table(alone)
+    assert row["tasks"] == ["Hopper-v5", "Swimmer-v5"] and row["left_out"] == []
     assert row["runs"] == 4
     assert row["iqm"] == pytest.approx(IQM)
     assert row["mean"] == pytest.approx(MEAN)
     assert 0.0 <= row["iqm_low"] < IQM < row["iqm_high"] <= 1.0  # resampled scores vary
+
+
+def test_every_row_of_the_pooled_table_averages_the_same_envs(sweep: Path) -> None:
+    """gail-rand and iwre's 4 and 10 demonstrations ran on Hopper only: iwre's Swimmer
+    runs would make its row incomparable with theirs, so the table leaves Swimmer out
+    of every row and says so."""
+    rows = {(r["method"], r["budget"], r["demos"]): r for r in score_table(collect_runs(sweep))}
+    assert {tuple(r["tasks"]) for r in rows.values()} == {("Hopper-v5",)}
+    row = rows[("iwre", 0.25, 20)]
+    assert row["left_out"] == ["Swimmer-v5"] and row["runs"] == 4
+    assert row["iqm"] == pytest.approx(HOPPER_IQM) and row["mean"] == pytest.approx(HOPPER_MEAN)
+    assert rows[("gail-rand", 0.0, 20)]["left_out"] == []
     assert ("gama", 0.25, 20) not in rows  # unfinished runs are left out
+
+
+def test_an_env_waits_until_every_row_has_its_seeds(tmp_path: Path) -> None:
+    """Walker2d with one seed of each method beside Hopper's three: pooled, every row
+    would be cut to one seed, so Walker2d waits; with no env shared, each row is its own."""
+    walker = {"eval/return_mean": 5.0, "eval/normalised": 0.5}
+    for method in ("iwre", "gail"):
+        for seed in range(3):
+            _fake_run(tmp_path / "a", "Hopper-v5", method, 0.25, 20, seed,
+                      {"eval/return_mean": seed, "eval/normalised": 0.1 * seed})  # fmt: skip
+        _fake_run(tmp_path / "a", "Walker2d-v5", method, 0.25, 20, 0, walker)
+    rows = score_table(collect_runs(tmp_path / "a"), reps=200)
+    assert [(r["tasks"], r["runs"], r["left_out"]) for r in rows] == [
+        (["Hopper-v5"], 3, ["Walker2d-v5"])
+    ] * 2
+    assert "Walker2d-v5: 2 of 2 rows, gail (budget 0.25, 20 demos), iwre" in scores_markdown(
+        rows, 200
+    )
+    _fake_run(tmp_path / "b", "Hopper-v5", "iwre", 0.25, 20, 0, walker)
+    _fake_run(tmp_path / "b", "Swimmer-v5", "gail", 0.25, 20, 0, walker)
+    rows = score_table(collect_runs(tmp_path / "b"), reps=200)
+    assert [r["tasks"] for r in rows] == [["Swimmer-v5"], ["Hopper-v5"]]  # gail, iwre
+    assert "The rows cover different envs" in scores_markdown(rows, 200)
 
 
 def test_the_intervals_repeat_for_one_seed_and_leave_numpy_alone(sweep: Path) -> None:
@@ -114,9 +157,11 @@ def test_the_intervals_repeat_for_one_seed_and_leave_numpy_alone(sweep: Path) ->
     np.random.random(5)  # a different global state: the same intervals all the same
     assert (score_table(results, reps=300), env_comparisons(results, reps=300)) == first
 
-    def iwre_ci(seed: int) -> tuple[float, float]:
-        (row,) = [r for r in score_table(results, reps=300, seed=seed)
-                  if (r["method"], r["demos"]) == ("iwre", 20)]  # fmt: skip
+    iwre = [r for r in results
+            if (r.config["method"], r.setting("data.demos")) == ("iwre", 20)]  # fmt: skip
+
+    def iwre_ci(seed: int) -> tuple[float, float]:  # over its 8 runs on two envs
+        (row,) = score_table(iwre, reps=300, seed=seed)
         return row["iqm_low"], row["iqm_high"]
 
     assert len({iwre_ci(seed) for seed in range(4)}) > 1  # the seed does reach the draws
@@ -138,14 +183,15 @@ def test_report_writes_figures_and_tables(sweep: Path) -> None:
     assert not (sweep / "hon-Swimmer-v5.png").exists()  # no H/O/N columns there
     report = (sweep / "report.md").read_text()
     match = re.search(
-        r"\| iwre \| 0\.25 \| 20 \| Hopper-v5, Swimmer-v5 \| 4 \| ([\d.]+) "
+        r"\| iwre \| 0\.25 \| 20 \| Hopper-v5 \| 4 \| ([\d.]+) "
         r"\| \[([\d.]+), ([\d.]+)\] \| ([\d.]+) \|",
         report,
     )
     assert match, report
     iqm, low, high, mean = map(float, match.groups())
-    assert (iqm, mean) == (IQM, MEAN)
+    assert (iqm, mean) == (HOPPER_IQM, HOPPER_MEAN)
     assert low < iqm < high
+    assert "Swimmer-v5: 1 of 6 rows, iwre (budget 0.25, 20 demos)." in report
     assert "| Hopper-v5 | gail-rand | 20 | 0, 0.25, 0.5 | 112.50 |" in report
     assert "1 unfinished runs left out" in report
     for png in ("curves-Hopper-v5.png", "query-efficiency.png"):

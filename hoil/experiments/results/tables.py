@@ -50,12 +50,14 @@ def final_scores_markdown(
 def score_table(
     results: Sequence[RunResult], key: str = "eval/normalised", reps: int = 10_000, seed: int = 0
 ) -> list[dict[str, Any]]:
-    """Per algorithm (method, budget, demos) over the envs (tasks) it ran on: the
-    interquartile mean and the mean of the final ``key``, and 95% stratified
-    bootstrap confidence intervals of the IQM (``reps`` resamples, seeded), by
-    ``rliable``. Each env contributes its first ``runs`` seeds, ``runs`` being
-    the fewest seeds any of the algorithm's envs has (rliable's score matrix is
-    runs x tasks). Runs without ``key`` (no zoo card) are left out."""
+    """Per algorithm (method, budget, demos) over the envs (tasks) the table shares
+    (:func:`shared_tasks`): the interquartile mean and the mean of the final ``key``,
+    and 95% stratified bootstrap confidence intervals of the IQM (``reps`` resamples,
+    seeded), by ``rliable``. Each env contributes its first ``runs`` seeds, ``runs``
+    being the fewest seeds any of those envs has for the algorithm (rliable's score
+    matrix is runs x tasks). Rows pooled over different envs would not compare, so an
+    env the table leaves out is named in the row's ``left_out``. Runs without ``key``
+    (no zoo card) are left out."""
     import numpy as np
     from rliable import metrics
 
@@ -67,10 +69,11 @@ def score_table(
     for (env, budget, demos), by_method in cells_from_runs(results, key).items():
         for method, scores in by_method.items():
             per_algorithm[(method, budget, demos)][env] = scores
+    shared = shared_tasks(per_algorithm)
     rows = []
     for (method, budget, demos), tasks in sorted(per_algorithm.items()):
-        n_runs = min(len(scores) for scores in tasks.values())
-        envs = sorted(tasks)
+        envs = sorted(shared or tasks)
+        n_runs = min(len(tasks[env]) for env in envs)
         matrix = np.array([[tasks[env][i] for env in envs] for i in range(n_runs)])
 
         def aggregates(x: np.ndarray) -> np.ndarray:
@@ -83,6 +86,7 @@ def score_table(
                 "budget": budget,
                 "demos": demos,
                 "tasks": envs,
+                "left_out": sorted(set(tasks) - set(envs)),
                 "runs": n_runs,
                 "iqm": float(point["a"][0]),
                 "iqm_low": float(interval["a"][0, 0]),
@@ -91,6 +95,19 @@ def score_table(
             }
         )
     return rows
+
+
+def shared_tasks(per_algorithm: dict[Any, dict[str, list[float]]]) -> list[str]:
+    """The envs the pooled score table averages over: those on which every algorithm
+    of ``per_algorithm`` (its scores per env) has as many runs as on the best-covered
+    env, so that every row is the same tasks and no row is cut to the seeds of a grid
+    just begun (an env where each method has one seed while the others have three
+    waits). Empty when no env has runs of every algorithm: then each row is its own."""
+    envs = set().union(*per_algorithm.values())
+    common = {env: min(len(tasks.get(env, ())) for tasks in per_algorithm.values())
+              for env in envs}  # fmt: skip
+    most = max(common.values(), default=0)
+    return sorted(env for env, runs in common.items() if most and runs == most)
 
 
 def trapezoid_area(xs: Sequence[float], ys: Sequence[float]) -> float:
@@ -316,14 +333,29 @@ def scores_markdown(rows: Sequence[dict[str, Any]], reps: int) -> str:
         "| method | budget | demos | envs (tasks) | runs per env | IQM | 95% CI (IQM) | mean |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    left_out: dict[str, list[str]] = defaultdict(list)
     for r in rows:
         lines.append(
             f"| {r['method']} | {budget_label(r['budget'])} | {r['demos']} "
             f"| {', '.join(r['tasks'])} | {r['runs']} | {r['iqm']:.3f} "
             f"| [{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] | {r['mean']:.3f} |"
         )
+        for env in r["left_out"]:
+            left_out[env].append(f"{r['method']} (budget {budget_label(r['budget'])}, "
+                                 f"{r['demos']} demos)")  # fmt: skip
+    if len({tuple(r["tasks"]) for r in rows}) > 1:
+        note = ("\n\nThe rows cover different envs (no env has runs of every row): compare "
+                "them env by env, below.")  # fmt: skip
+    elif left_out:
+        note = ("\n\nLeft out, so that every row averages the same envs: the envs where not "
+                "every row has as many runs as on the others. " + "; ".join(
+                    f"{env}: {len(names)} of {len(rows)} rows, {', '.join(names)}"
+                    for env, names in sorted(left_out.items())) + ".")  # fmt: skip
+    else:
+        note = ""
     return (
         "\n".join(lines)
+        + note
         + "\n\nIQM: the mean of the middle 50% of the final scores of all runs on all envs; "
         f"95% CIs: {reps:,} stratified bootstrap resamples (runs resampled within each "
         "env), percentile method, by rliable.\n"
