@@ -133,9 +133,8 @@ def test_an_env_waits_until_every_row_has_its_seeds(tmp_path: Path) -> None:
     assert [(r["tasks"], r["runs"], r["left_out"]) for r in rows] == [
         (["Hopper-v5"], 3, ["Walker2d-v5"])
     ] * 2
-    assert "Walker2d-v5: 2 of 2 rows, gail (budget 0.25, 20 demos), iwre" in scores_markdown(
-        rows, 200
-    )
+    note = "Walker2d-v5 (runs so far from 2 of the 2 rows: gail (budget 0.25, 20 demos), iwre"
+    assert note in scores_markdown(rows, 200)
     _fake_run(tmp_path / "b", "Hopper-v5", "iwre", 0.25, 20, 0, walker)
     _fake_run(tmp_path / "b", "Swimmer-v5", "gail", 0.25, 20, 0, walker)
     rows = score_table(collect_runs(tmp_path / "b"), reps=200)
@@ -191,7 +190,7 @@ def test_report_writes_figures_and_tables(sweep: Path) -> None:
     iqm, low, high, mean = map(float, match.groups())
     assert (iqm, mean) == (HOPPER_IQM, HOPPER_MEAN)
     assert low < iqm < high
-    assert "Swimmer-v5: 1 of 6 rows, iwre (budget 0.25, 20 demos)." in report
+    assert "Swimmer-v5 (runs so far from 1 of the 6 rows: iwre (budget 0.25, 20 demos))." in report
     assert "| Hopper-v5 | gail-rand | 20 | 0, 0.25, 0.5 | 112.50 |" in report
     assert "1 unfinished runs left out" in report
     for png in ("curves-Hopper-v5.png", "query-efficiency.png"):

@@ -349,7 +349,8 @@ def scores_markdown(rows: Sequence[dict[str, Any]], reps: int) -> str:
     elif left_out:
         note = ("\n\nLeft out, so that every row averages the same envs: the envs where not "
                 "every row has as many runs as on the others. " + "; ".join(
-                    f"{env}: {len(names)} of {len(rows)} rows, {', '.join(names)}"
+                    f"{env} (runs so far from {len(names)} of the {len(rows)} rows: "
+                    f"{', '.join(names)})"
                     for env, names in sorted(left_out.items())) + ".")  # fmt: skip
     else:
         note = ""
