@@ -100,7 +100,7 @@ def test_iqm_and_ci_match_the_hand_computation(sweep: Path) -> None:
     alone = [r for r in collect_runs(sweep)
              if (r.config["method"], r.setting("data.demos")) == ("iwre", 20)]  # fmt: skip
     (row,) = score_table(alone)
-    assert row["tasks"] == ["Hopper-v5", "Swimmer-v5"] and row["left_out"] == []
+    assert row["tasks"] == ["Hopper-v5", "Swimmer-v5"] and row["left_out"] == {}
     assert row["runs"] == 4
     assert row["iqm"] == pytest.approx(IQM)
     assert row["mean"] == pytest.approx(MEAN)
@@ -114,9 +114,9 @@ def test_every_row_of_the_pooled_table_averages_the_same_envs(sweep: Path) -> No
     rows = {(r["method"], r["budget"], r["demos"]): r for r in score_table(collect_runs(sweep))}
     assert {tuple(r["tasks"]) for r in rows.values()} == {("Hopper-v5",)}
     row = rows[("iwre", 0.25, 20)]
-    assert row["left_out"] == ["Swimmer-v5"] and row["runs"] == 4
+    assert row["left_out"] == {"Swimmer-v5": 4} and row["runs"] == 4
     assert row["iqm"] == pytest.approx(HOPPER_IQM) and row["mean"] == pytest.approx(HOPPER_MEAN)
-    assert rows[("gail-rand", 0.0, 20)]["left_out"] == []
+    assert rows[("gail-rand", 0.0, 20)]["left_out"] == {}
     assert ("gama", 0.25, 20) not in rows  # unfinished runs are left out
 
 
@@ -131,10 +131,9 @@ def test_an_env_waits_until_every_row_has_its_seeds(tmp_path: Path) -> None:
         _fake_run(tmp_path / "a", "Walker2d-v5", method, 0.25, 20, 0, walker)
     rows = score_table(collect_runs(tmp_path / "a"), reps=200)
     assert [(r["tasks"], r["runs"], r["left_out"]) for r in rows] == [
-        (["Hopper-v5"], 3, ["Walker2d-v5"])
+        (["Hopper-v5"], 3, {"Walker2d-v5": 1})
     ] * 2
-    note = "Walker2d-v5 (runs so far from 2 of the 2 rows: gail (budget 0.25, 20 demos), iwre"
-    assert note in scores_markdown(rows, 200)
+    assert "Walker2d-v5 (every row, with 1 run(s) so far)." in scores_markdown(rows, 200)
     _fake_run(tmp_path / "b", "Hopper-v5", "iwre", 0.25, 20, 0, walker)
     _fake_run(tmp_path / "b", "Swimmer-v5", "gail", 0.25, 20, 0, walker)
     rows = score_table(collect_runs(tmp_path / "b"), reps=200)
@@ -190,7 +189,8 @@ def test_report_writes_figures_and_tables(sweep: Path) -> None:
     iqm, low, high, mean = map(float, match.groups())
     assert (iqm, mean) == (HOPPER_IQM, HOPPER_MEAN)
     assert low < iqm < high
-    assert "Swimmer-v5 (runs so far from 1 of the 6 rows: iwre (budget 0.25, 20 demos))." in report
+    left_out = "Swimmer-v5 (runs so far from 1 of the 6 rows: 4 of iwre (budget 0.25, 20 demos))."
+    assert left_out in report
     assert "| Hopper-v5 | gail-rand | 20 | 0, 0.25, 0.5 | 112.50 |" in report
     assert "1 unfinished runs left out" in report
     for png in ("curves-Hopper-v5.png", "query-efficiency.png"):

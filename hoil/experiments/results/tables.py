@@ -56,7 +56,8 @@ def score_table(
     seeded), by ``rliable``. Each env contributes its first ``runs`` seeds, ``runs``
     being the fewest seeds any of those envs has for the algorithm (rliable's score
     matrix is runs x tasks). Rows pooled over different envs would not compare, so an
-    env the table leaves out is named in the row's ``left_out``. Runs without ``key``
+    env the table leaves out is in the row's ``left_out`` (env -> the row's runs there
+    so far). Runs without ``key``
     (no zoo card) are left out."""
     import numpy as np
     from rliable import metrics
@@ -86,7 +87,7 @@ def score_table(
                 "budget": budget,
                 "demos": demos,
                 "tasks": envs,
-                "left_out": sorted(set(tasks) - set(envs)),
+                "left_out": {env: len(tasks[env]) for env in sorted(set(tasks) - set(envs))},
                 "runs": n_runs,
                 "iqm": float(point["a"][0]),
                 "iqm_low": float(interval["a"][0, 0]),
@@ -328,30 +329,41 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
     return [row(r) for r in results]
 
 
+def _left_out_env(env: str, rows_there: list[tuple[str, int]], n_rows: int) -> str:
+    """One env of the pooled table's left-out note: which rows (names) have runs there
+    so far, and how many."""
+    counts = sorted({runs for _, runs in rows_there})
+    runs = f"{counts[0]}-{counts[-1]}" if len(counts) > 1 else f"{counts[0]}"
+    if len(rows_there) == n_rows:
+        return f"{env} (every row, with {runs} run(s) so far)"
+    names = ", ".join(f"{runs} of {name}" for name, runs in rows_there)
+    return f"{env} (runs so far from {len(rows_there)} of the {n_rows} rows: {names})"
+
+
 def scores_markdown(rows: Sequence[dict[str, Any]], reps: int) -> str:
     lines = [
         "| method | budget | demos | envs (tasks) | runs per env | IQM | 95% CI (IQM) | mean |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    left_out: dict[str, list[str]] = defaultdict(list)
+    left_out: dict[str, list[tuple[str, int]]] = defaultdict(list)
     for r in rows:
         lines.append(
             f"| {r['method']} | {budget_label(r['budget'])} | {r['demos']} "
             f"| {', '.join(r['tasks'])} | {r['runs']} | {r['iqm']:.3f} "
             f"| [{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] | {r['mean']:.3f} |"
         )
-        for env in r["left_out"]:
-            left_out[env].append(f"{r['method']} (budget {budget_label(r['budget'])}, "
-                                 f"{r['demos']} demos)")  # fmt: skip
+        for env, runs in r["left_out"].items():
+            name = f"{r['method']} (budget {budget_label(r['budget'])}, {r['demos']} demos)"
+            left_out[env].append((name, runs))
     if len({tuple(r["tasks"]) for r in rows}) > 1:
         note = ("\n\nThe rows cover different envs (no env has runs of every row): compare "
                 "them env by env, below.")  # fmt: skip
     elif left_out:
         note = ("\n\nLeft out, so that every row averages the same envs: the envs where not "
-                "every row has as many runs as on the others. " + "; ".join(
-                    f"{env} (runs so far from {len(names)} of the {len(rows)} rows: "
-                    f"{', '.join(names)})"
-                    for env, names in sorted(left_out.items())) + ".")  # fmt: skip
+                "every row has as many runs as on the others. "
+                + "; ".join(_left_out_env(env, rows_there, len(rows))
+                            for env, rows_there in sorted(left_out.items()))
+                + ".")  # fmt: skip
     else:
         note = ""
     return (
