@@ -57,8 +57,7 @@ def score_table(
     being the fewest seeds any of those envs has for the algorithm (rliable's score
     matrix is runs x tasks). Rows pooled over different envs would not compare, so an
     env the table leaves out is in the row's ``left_out`` (env -> the row's runs there
-    so far). Runs without ``key``
-    (no zoo card) are left out."""
+    so far). Runs without ``key`` (no zoo card) are left out."""
     import numpy as np
     from rliable import metrics
 
@@ -336,7 +335,7 @@ def _left_out_env(env: str, rows_there: list[tuple[str, int]], n_rows: int) -> s
     runs = f"{counts[0]}-{counts[-1]}" if len(counts) > 1 else f"{counts[0]}"
     if len(rows_there) == n_rows:
         return f"{env} (every row, with {runs} run(s) so far)"
-    names = ", ".join(f"{runs} of {name}" for name, runs in rows_there)
+    names = ", ".join(f"{n} of {name}" for name, n in rows_there)
     return f"{env} (runs so far from {len(rows_there)} of the {n_rows} rows: {names})"
 
 
