@@ -16,7 +16,8 @@ with the references (stand still, pi_1, random, the expert) on the same scale.
 Where a folder varies the budget (a budget study, the paper's Fig. 3/11) or the
 number of demonstrations (Fig. 12) with the rest fixed, a curve table follows: per
 method its IQM, CI and mean queries used at each value. Beside each ``scores.json``
-it draws ``status-<env>.png`` (and PDF, SVG): the IQMs as bars with their CIs and
+it draws ``status-<env>.png`` (and PDF, SVG; ``status-<env>-b<budget>-d<demos>.png``
+per cell where a folder has several of one env): the IQMs as bars with their CIs and
 the references as grey lines, and ``status-budget-<env>.png`` /
 ``status-demos-<env>.png`` for the curves. Nothing is typed
 by hand: a number in the block is one that a committed run produced.
@@ -109,6 +110,16 @@ def references(env: str, expert: str) -> dict[str, tuple[float, str]]:
     return out
 
 
+def _bars_name(env: str, budget: float, demos: int, envs: list[str]) -> str:
+    """The bar figure's file name: ``status-<env>.png`` where the folder has one cell
+    of ``env`` (``envs``: the env of every cell), else one per budget ratio and
+    number of demonstrations, so that a budget study's cells do not overwrite one
+    another (``status-<env>-b0.5-d20.png``)."""
+    if envs.count(env) == 1:
+        return f"status-{env}.png"
+    return f"status-{env}-b{budget:g}-d{demos}.png"
+
+
 def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[list[str], list[Path]]:
     """The markdown lines of one results folder (its paths relative to ``base``, the
     README's folder), and the figures beside it (drawn unless ``draw`` is false)."""
@@ -131,6 +142,7 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
     ]
     figures = []
     cells = sorted({(r["env"], r["budget"], r["demos"]) for r in compared})
+    envs = [env for env, _, _ in cells]
     for env, budget, demos in cells:
         cell = [r for r in compared if (r["env"], r["budget"], r["demos"]) == (env, budget, demos)]
         runs = _runs_of(rows, env, budget, demos)
@@ -160,7 +172,7 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
                                                     for k, (score, does) in refs.items())
                       + "; random 0."]  # fmt: skip
         lines.append("")
-        figure = folder / f"status-{env}.png"
+        figure = folder / _bars_name(env, budget, demos, envs)
         if draw:
             _figure(cell, refs, figure, f"{env}, {name}")
         figures.append(figure)

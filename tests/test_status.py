@@ -103,3 +103,9 @@ def test_a_budget_study_gets_its_curve_table_and_figure(tmp_path: Path) -> None:
     assert "| gail-rand | - | 0.200 [0.200, 0.200] (256) |" in text
     assert "the demonstrations curve" not in text  # one number of demonstrations
     assert (folder / "status-budget-Hopper-v5.png").read_bytes()[:4] == b"\x89PNG"
+    # one bar figure per budget, each linked once (not one file drawn over twice)
+    for budget in ("0", "0.5"):
+        bars = f"status-Hopper-v5-b{budget}-d20.png"
+        assert (folder / bars).read_bytes()[:4] == b"\x89PNG"
+        assert text.count(f"/{bars})") == 1
+    assert not (folder / "status-Hopper-v5.png").exists()
