@@ -15,7 +15,9 @@ of the expert's distance),
 with the references (stand still, pi_1, random, the expert) on the same scale.
 Where a folder varies the budget (a budget study, the paper's Fig. 3/11) or the
 number of demonstrations (Fig. 12) with the rest fixed, a curve table follows: per
-method its IQM, CI and mean queries used at each value. Beside each ``scores.json``
+method its IQM, CI and mean queries used at each value, and whether it rises from one
+value to the next (rliable's probability that a run at the higher value ends above
+one at the lower, with its CI and the runs on each side). Beside each ``scores.json``
 it draws ``status-<env>.png`` (and PDF, SVG; ``status-<env>-b<budget>-d<demos>.png``
 per cell where a folder has several of one env): the IQMs as bars with their CIs and
 the references as grey lines, and ``status-budget-<env>.png`` /
@@ -177,7 +179,7 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
             _figure(cell, refs, figure, f"{env}, {name}")
         figures.append(figure)
     for axis in ("budget", "demos"):
-        part, drawn = _curves(compared, rows, axis, folder, name, draw)
+        part, drawn = _curves(compared, rows, axis, folder, name, draw, reps)
         lines += part
         figures += drawn
     lines += [f"![status]({Path(os.path.relpath(p, base)).as_posix()})" for p in figures] + [""]
@@ -186,6 +188,7 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
 
 CURVES = {"budget": ("budget", "the budget curve", "budget ratio"),
           "demos": ("demos", "the demonstrations curve", "expert trajectories")}  # fmt: skip
+RISES = {"budget": "budget", "demos": "number of demonstrations"}
 
 
 def _curves(
@@ -195,15 +198,22 @@ def _curves(
     folder: Path,
     name: str,
     draw: bool,
+    reps: int,
 ) -> tuple[list[str], list[Path]]:
     """Where a results folder varies ``axis`` (``budget`` or ``demos``) with the rest of
     a cell fixed (the paper's Fig. 3/11 and Fig. 12): per method one row of IQMs with
-    their CIs and the mean queries used, one column per value, and a figure of the
-    same (``status-<axis>-<env>.png``). Nothing for a folder that holds one value."""
+    their CIs and the mean queries used, one column per value; below it, whether each
+    method rises along the axis (:func:`~hoil.experiments.results.trends.axis_trends`:
+    P(a run at the higher value ends above one at the lower) per step); and a figure
+    of the curves (``status-<axis>-<env>.png``). Nothing for a folder that holds one
+    value."""
+    from hoil.experiments.results.trends import axis_trends, trends_markdown
+
     key, title, label = CURVES[axis]
     other = "demos" if axis == "budget" else "budget"
     lines: list[str] = []
     figures: list[Path] = []
+    trends = axis_trends(cells_from_scores(rows), axis, reps)
     for env, fixed in sorted({(r["env"], r[other]) for r in compared}):
         cell = [r for r in compared if r["env"] == env and r[other] == fixed]
         values = sorted({r[key] for r in cell})
@@ -230,6 +240,12 @@ def _curves(
                                f"({queries})")  # fmt: skip
             lines.append(f"| {method} | {' | '.join(entries)} |")
         lines.append("")
+        mine = [t for t in trends if t["env"] == env and t[other] == fixed]
+        if mine:
+            lines += [f"Does it rise with the {RISES[axis]}? P(a run at the higher value ends "
+                      "above a run at the lower) [95% CI], per step (rliable's probability of "
+                      "improvement; 0.5: no direction):", "",
+                      trends_markdown(mine, methods)]  # fmt: skip
         figure = folder / f"status-{axis}-{env}.png"
         if draw:
             _curve_figure(cell, key, label, figure, f"{env}, {name}")

@@ -193,6 +193,14 @@ def test_report_writes_figures_and_tables(sweep: Path) -> None:
     assert left_out in report
     assert "| Hopper-v5 | gail-rand | 20 | 0, 0.25, 0.5 | 112.50 |" in report
     assert "1 unfinished runs left out" in report
+    # along the budget: gail-rand's runs all end at 0.1, so no step has a direction
+    along = report.split("## Along the budget")[1].split("## Along the demonstrations")[0]
+    assert "| method | 0 -> 0.25 | 0.25 -> 0.5 | 0 -> 0.5 |" in along
+    assert "| gail-rand | 0.50 [0.50, 0.50] (4 and 4 runs) | 0.50 [" in along
+    # along the demonstrations: iwre 0.2 at 4 and at 10; at 20, 3 of its 4 runs above 0.2
+    demos = report.split("## Along the demonstrations")[1].split("## Final results")[0]
+    assert "| method | 4 -> 10 | 10 -> 20 | 4 -> 20 |" in demos
+    assert "| iwre | 0.50 [0.50, 0.50] (1 and 1 runs) | 0.75 [" in demos
     for png in ("curves-Hopper-v5.png", "query-efficiency.png"):
         assert f"]({png})" in report
     # the references beside the table: Hopper's stand-still earns the alive bonus

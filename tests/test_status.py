@@ -102,6 +102,9 @@ def test_a_budget_study_gets_its_curve_table_and_figure(tmp_path: Path) -> None:
     assert "| iwre | 0.200 [" in text and "] (256) | 0.500 [" in text
     assert "| gail-rand | - | 0.200 [0.200, 0.200] (256) |" in text
     assert "the demonstrations curve" not in text  # one number of demonstrations
+    # each of iwre's 3 runs at 0.5 ends above each of its 3 at 0; gail-rand has one budget
+    rises = "| method | 0 -> 0.5 |\n| --- | --- |\n| iwre | 1.00 [1.00, 1.00] (3 and 3 runs) |\n\n"
+    assert rises in text
     assert (folder / "status-budget-Hopper-v5.png").read_bytes()[:4] == b"\x89PNG"
     # one bar figure per budget, each linked once (not one file drawn over twice)
     for budget in ("0", "0.5"):

@@ -16,7 +16,11 @@ from pathlib import Path
 
 from hoil.errors import HoilError
 from hoil.experiments.results.collect import RunResult, collect_runs, group_by
-from hoil.experiments.results.comparisons import comparisons_markdown, env_comparisons
+from hoil.experiments.results.comparisons import (
+    cells_from_runs,
+    comparisons_markdown,
+    env_comparisons,
+)
 from hoil.experiments.results.figures import (
     plot_env_curves,
     plot_final_against,
@@ -31,6 +35,7 @@ from hoil.experiments.results.tables import (
     score_table,
     scores_markdown,
 )
+from hoil.experiments.results.trends import AXES, axis_trends, trends_section
 from hoil.io import atomic_write_text
 
 
@@ -46,9 +51,11 @@ def write_report(
     sweep folder, or several whose runs are pooled: the archived sweeps of one
     campaign), written into ``out`` (default: the one root; needed for several);
     returns their paths, report first. ``log`` (e.g. ``print``) is told each step as
-    it starts. Only finished runs count; the report says how many unfinished ones it
-    left out. The same run found twice (an archive given with the sweep it came from)
-    is an error, not a seed counted twice."""
+    it starts. Where the runs vary the budget or the number of demonstrations, the
+    report says per method whether the score rises along it
+    (:mod:`~hoil.experiments.results.trends`). Only finished runs count; the report
+    says how many unfinished ones it left out. The same run found twice (an archive
+    given with the sweep it came from) is an error, not a seed counted twice."""
     say = log or (lambda line: None)
     folders = [Path(roots)] if isinstance(roots, str | Path) else [Path(r) for r in roots]
     if not folders:
@@ -82,6 +89,7 @@ def write_report(
     say(f"{len(figures)} figures; interquartile means with {reps:,} bootstrap resamples ...")
     scores = score_table(results, reps=reps)
     against = env_comparisons(results, method=method, reps=reps)
+    trends = {axis: axis_trends(cells_from_runs(results), axis, reps) for axis in AXES}
     pooled_from = ["Pooled from " + ", ".join(f"`{root.name}`" for root in folders) + ".", ""]
     text = [
         f"# Sweep report: {folders[0].name if len(folders) == 1 else f'{len(folders)} sweeps'}",
@@ -102,6 +110,7 @@ def write_report(
         f"## {method} against every other method, env by env",
         "",
         comparisons_markdown(against, method, reps),
+        *(line for axis, rows in trends.items() for line in trends_section(rows, axis)),
         "## Final results per cell",
         "",
         "Means over seeds of the final evaluation. Length, x distance, target distance "
