@@ -49,7 +49,7 @@ def axis_trends(
     if axis not in AXES:
         raise HoilError(f"unknown trend axis {axis!r}; known: {', '.join(AXES)}")
     varied, fixed = AXES[axis]
-    along: dict[tuple[str, float, str], dict[float, np.ndarray]] = defaultdict(dict)
+    along: dict[tuple[str, float | int, str], dict[float | int, np.ndarray]] = defaultdict(dict)
     for (env, budget, demos), by_method in cells.items():
         where = {"budget": float(budget), "demos": int(demos)}
         for method, scores in by_method.items():
