@@ -39,6 +39,7 @@ from typing import Any
 from hoil.errors import HoilError
 from hoil.experiments.results.comparisons import cells_from_scores, compare_cells
 from hoil.experiments.results.tables import table_head, table_row
+from hoil.experiments.results.trends import axis_trends, trends_markdown
 from hoil.io import atomic_write_text
 
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
@@ -128,7 +129,8 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
     rows = json.loads((folder / "scores.json").read_text())
     if not rows:
         raise HoilError(f"{folder / 'scores.json'}: no runs")
-    compared = compare_cells(cells_from_scores(rows), "iwre", reps=reps)
+    scores = cells_from_scores(rows)
+    compared = compare_cells(scores, "iwre", reps=reps)
     steps = sorted({r["steps"] for r in rows if r["steps"]})
     revisions = sorted({(r["revision"] or "unknown")[:7] for r in rows})
     seeds = sorted({r["seed"] for r in rows})
@@ -179,7 +181,8 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
             _figure(cell, refs, figure, f"{env}, {name}")
         figures.append(figure)
     for axis in ("budget", "demos"):
-        part, drawn = _curves(compared, rows, axis, folder, name, draw, reps)
+        trends = axis_trends(scores, axis, reps)
+        part, drawn = _curves(compared, rows, trends, axis, folder, name, draw)
         lines += part
         figures += drawn
     lines += [f"![status]({Path(os.path.relpath(p, base)).as_posix()})" for p in figures] + [""]
@@ -194,26 +197,23 @@ RISES = {"budget": "budget", "demos": "number of demonstrations"}
 def _curves(
     compared: list[dict[str, Any]],
     rows: list[dict[str, Any]],
+    trends: list[dict[str, Any]],
     axis: str,
     folder: Path,
     name: str,
     draw: bool,
-    reps: int,
 ) -> tuple[list[str], list[Path]]:
     """Where a results folder varies ``axis`` (``budget`` or ``demos``) with the rest of
     a cell fixed (the paper's Fig. 3/11 and Fig. 12): per method one row of IQMs with
     their CIs and the mean queries used, one column per value; below it, whether each
-    method rises along the axis (:func:`~hoil.experiments.results.trends.axis_trends`:
-    P(a run at the higher value ends above one at the lower) per step); and a figure
-    of the curves (``status-<axis>-<env>.png``). Nothing for a folder that holds one
-    value."""
-    from hoil.experiments.results.trends import axis_trends, trends_markdown
-
+    method rises along the axis (``trends``, the folder's
+    :func:`~hoil.experiments.results.trends.axis_trends` rows: P(a run at the higher
+    value ends above one at the lower) per step); and a figure of the curves
+    (``status-<axis>-<env>.png``). Nothing for a folder that holds one value."""
     key, title, label = CURVES[axis]
     other = "demos" if axis == "budget" else "budget"
     lines: list[str] = []
     figures: list[Path] = []
-    trends = axis_trends(cells_from_scores(rows), axis, reps)
     for env, fixed in sorted({(r["env"], r[other]) for r in compared}):
         cell = [r for r in compared if r["env"] == env and r[other] == fixed]
         values = sorted({r[key] for r in cell})

@@ -18,8 +18,8 @@ from hoil.errors import HoilError
 from hoil.experiments.results.collect import RunResult, collect_runs, group_by
 from hoil.experiments.results.comparisons import (
     cells_from_runs,
+    compare_cells,
     comparisons_markdown,
-    env_comparisons,
 )
 from hoil.experiments.results.figures import (
     plot_env_curves,
@@ -88,8 +88,9 @@ def write_report(
         figures.append(plot_query_efficiency(results, out / "query-efficiency.png"))
     say(f"{len(figures)} figures; interquartile means with {reps:,} bootstrap resamples ...")
     scores = score_table(results, reps=reps)
-    against = env_comparisons(results, method=method, reps=reps)
-    trends = {axis: axis_trends(cells_from_runs(results), axis, reps) for axis in AXES}
+    final_scores = cells_from_runs(results)
+    against = compare_cells(final_scores, method=method, reps=reps)
+    trends = {axis: axis_trends(final_scores, axis, reps) for axis in AXES}
     pooled_from = ["Pooled from " + ", ".join(f"`{root.name}`" for root in folders) + ".", ""]
     text = [
         f"# Sweep report: {folders[0].name if len(folders) == 1 else f'{len(folders)} sweeps'}",
