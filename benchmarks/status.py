@@ -15,7 +15,8 @@ of the expert's distance),
 with the references (stand still, pi_1, random, the expert) on the same scale.
 Where a folder varies the budget (a budget study, the paper's Fig. 3/11) or the
 number of demonstrations (Fig. 12) with the rest fixed, a curve table follows: per
-method its IQM, CI and mean queries used at each value, and whether it rises from one
+method its IQM, CI and mean queries used at each value (of those the budget released,
+which says whether the budget bound), and whether it rises from one
 value to the next (rliable's probability that a run at the higher value ends above
 one at the lower, with its CI and the runs on each side). Beside each ``scores.json``
 it draws ``status-<env>.png`` (and PDF, SVG; ``status-<env>-b<budget>-d<demos>.png``
@@ -205,7 +206,8 @@ def _curves(
 ) -> tuple[list[str], list[Path]]:
     """Where a results folder varies ``axis`` (``budget`` or ``demos``) with the rest of
     a cell fixed (the paper's Fig. 3/11 and Fig. 12): per method one row of IQMs with
-    their CIs and the mean queries used, one column per value; below it, whether each
+    their CIs and the mean queries used (and released), one column per value; below it,
+    whether each
     method rises along the axis (``trends``, the folder's
     :func:`~hoil.experiments.results.trends.axis_trends` rows: P(a run at the higher
     value ends above one at the lower) per step); and a figure of the curves
@@ -221,7 +223,9 @@ def _curves(
             continue
         fixed_text = f"{fixed} demonstrations" if other == "demos" else f"budget {fixed:g}"
         lines += [f"**{env}**, {title} ({fixed_text}): IQM [95% CI] of the final normalised "
-                  "return, and the queries used (mean)", "",
+                  "return, and the queries used (mean) of those released by the end, "
+                  "where the runs logged it: where used is below released, the budget "
+                  "never bound", "",
                   f"| method | {' | '.join(f'{v:g}' for v in values)} |",
                   "|" + " --- |" * (1 + len(values))]  # fmt: skip
         methods = sorted({r["method"] for r in cell}, key=lambda m: (m != "iwre", m))
@@ -236,6 +240,9 @@ def _curves(
                 runs = [x for x in _runs_of(rows, env, r["budget"], r["demos"])
                         if x["method"] == method]  # fmt: skip
                 queries = _fmt(_mean(runs, "queries_used"), ",.0f")
+                allowed = _mean(runs, "queries_allowed")
+                if not math.isnan(allowed):  # older scores.json files lack it
+                    queries += f" of {allowed:,.0f}"
                 entries.append(f"{r['iqm']:.3f} [{r['iqm_low']:.3f}, {r['iqm_high']:.3f}] "
                                f"({queries})")  # fmt: skip
             lines.append(f"| {method} | {' | '.join(entries)} |")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import re
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from hoil.experiments.results.figures import (
 )
 from hoil.experiments.results.tables import (
     final_scores_markdown,
+    run_scores,
     score_table,
     scores_markdown,
     trapezoid_area,
@@ -65,7 +67,8 @@ def _fake_run(
     for step in range(512, done_steps + 1, 512):
         share = step / done_steps
         row = {"step": step, **{k: v * share for k, v in final.items()},
-               "oracle/queries_used": step * budget, "time/wall_s": step / 100}  # fmt: skip
+               "oracle/queries_used": step * budget, "oracle/queries_allowed": step * budget,
+               "time/wall_s": step / 100}  # fmt: skip
         if hon:
             for region in "HON":
                 row[f"hon/accuracy_{region}"] = 0.5 * share
@@ -218,12 +221,25 @@ def test_scores_json_has_one_row_per_finished_run(sweep: Path) -> None:
     keys = {"env", "method", "budget_ratio", "demos", "seed", "steps", "final_normalised",
             "final_return", "last5_normalised", "peak_normalised", "length_mean",
             "forward_distance", "target_distance", "expert_action_error", "queries_used",
-            "stands_still",
+            "queries_allowed", "stands_still",
             "expert", "revision"}  # fmt: skip
     assert all(set(row) == keys for row in rows)
     by_cell = {(r["env"], r["method"], r["budget_ratio"], r["demos"], r["seed"]) for r in rows}
     assert len(by_cell) == len(rows)  # one row per run
     assert {r["final_return"] for r in rows} == {r.final("eval/return_mean") for r in finished}
+    allowed = {r.final("oracle/queries_allowed") for r in finished}  # every budget finite
+    assert {r["queries_allowed"] for r in rows} == allowed and all(map(math.isfinite, allowed))
+
+
+def test_an_unlimited_budget_has_no_queries_allowed_in_scores_json(tmp_path: Path) -> None:
+    # LBC's budget is inf: scores.json says null (strict JSON has no Infinity), and a
+    # finite budget keeps its number (what was released by the end)
+    final = {"eval/return_mean": 1.0, "eval/normalised": 0.1}
+    _fake_run(tmp_path, "Hopper-v5", "lbc", math.inf, 20, 0, final)
+    _fake_run(tmp_path, "Hopper-v5", "iwre", 0.5, 20, 0, final)
+    rows = {r["method"]: r for r in run_scores(collect_runs(tmp_path))}
+    assert rows["lbc"]["queries_allowed"] is None
+    assert rows["iwre"]["queries_allowed"] == 512.0  # 0.5 x 1024 steps
 
 
 def test_probability_of_improvement_matches_the_hand_computation(sweep: Path) -> None:

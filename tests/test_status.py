@@ -91,6 +91,8 @@ def test_a_budget_study_gets_its_curve_table_and_figure(tmp_path: Path) -> None:
     rows = [_row("iwre", s, v, "0") for s, v in enumerate((0.1, 0.2, 0.3))]
     rows += [_row("iwre", s, v, "0.5") for s, v in enumerate((0.4, 0.5, 0.6))]
     rows += [_row("gail-rand", s, v, "0.5") for s, v in enumerate((0.2, 0.2, 0.2))]
+    for row in rows[3:6]:  # iwre at 0.5 says what was released; the other rows do not
+        row["queries_allowed"] = 512.0
     (folder / "scores.json").write_text(json.dumps(rows))
     (tmp_path / "README.md").write_text("<!-- results:begin -->\n<!-- results:end -->\n")
     done = _status(tmp_path)
@@ -100,6 +102,7 @@ def test_a_budget_study_gets_its_curve_table_and_figure(tmp_path: Path) -> None:
     assert "| method | 0 | 0.5 |" in text
     # the means of 3 runs (rliable's IQM trims none of 3); a method without budget 0: "-"
     assert "| iwre | 0.200 [" in text and "] (256) | 0.500 [" in text
+    assert "] (256 of 512) |" in text
     assert "| gail-rand | - | 0.200 [0.200, 0.200] (256) |" in text
     assert "the demonstrations curve" not in text  # one number of demonstrations
     # each of iwre's 3 runs at 0.5 ends above each of its 3 at 0; gail-rand has one budget

@@ -292,15 +292,20 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
     """One row per run for ``scores.json``: its cell, seed and steps, the final
     evaluation's return, normalised score and fidelity numbers, the mean normalised
     score of its last evaluations and its peak (:func:`late_and_peak`), whether it stands
-    still (:func:`~hoil.experiments.fidelity.stands_still`), the queries it used, the
-    expert whose return is 1 on the normalised scale, and the hoil revision that
-    trained it (``None`` where a number was not logged)."""
+    still (:func:`~hoil.experiments.fidelity.stands_still`), the queries it used and
+    those its budget had released by the end (``queries_allowed``, ``None`` where the
+    budget is unlimited: below it, the budget never bound at the end), the expert whose
+    return is 1 on the normalised scale, and the hoil revision that trained it
+    (``None`` where a number was not logged)."""
 
     def number(value: float | None) -> float | None:
         return None if value is None or math.isnan(value) else float(value)
 
     def final(r: RunResult, key: str) -> float | None:
         return number(r.rows[-1].get(key) if r.rows else None)
+
+    def finite(value: float | None) -> float | None:
+        return value if value is not None and math.isfinite(value) else None
 
     def row(r: RunResult) -> dict[str, Any]:
         late, peak = late_and_peak(r)
@@ -320,6 +325,7 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
             "target_distance": final(r, "eval/target_distance"),
             "expert_action_error": final(r, "eval/expert_action_error"),
             "queries_used": final(r, "oracle/queries_used"),
+            "queries_allowed": finite(final(r, "oracle/queries_allowed")),
             "stands_still": _stands_still(r),
             "expert": r.setting("data.expert") or "expert",
             "revision": r.revision,
