@@ -15,8 +15,8 @@ of the expert's distance),
 with the references (stand still, pi_1, random, the expert) on the same scale.
 Where a folder varies the budget (a budget study, the paper's Fig. 3/11) or the
 number of demonstrations (Fig. 12) with the rest fixed, a curve table follows: per
-method its IQM, CI and mean queries used at each value (of those the budget released,
-which says whether the budget bound), and whether it rises from one
+method its IQM, CI and mean queries used at each value (of those the budget released:
+below it, the method left budget unspent), and whether it rises from one
 value to the next (rliable's probability that a run at the higher value ends above
 one at the lower, with its CI and the runs on each side). Beside each ``scores.json``
 it draws ``status-<env>.png`` (and PDF, SVG; ``status-<env>-b<budget>-d<demos>.png``
@@ -224,8 +224,8 @@ def _curves(
         fixed_text = f"{fixed} demonstrations" if other == "demos" else f"budget {fixed:g}"
         lines += [f"**{env}**, {title} ({fixed_text}): IQM [95% CI] of the final normalised "
                   "return, and the queries used (mean) of those released by the end, "
-                  "where the runs logged it: where used is below released, the budget "
-                  "never bound", "",
+                  "where the runs logged it (used below released: the method left part "
+                  "of its budget unspent)", "",
                   f"| method | {' | '.join(f'{v:g}' for v in values)} |",
                   "|" + " --- |" * (1 + len(values))]  # fmt: skip
         methods = sorted({r["method"] for r in cell}, key=lambda m: (m != "iwre", m))

@@ -294,9 +294,9 @@ def run_scores(results: Sequence[RunResult]) -> list[dict[str, Any]]:
     score of its last evaluations and its peak (:func:`late_and_peak`), whether it stands
     still (:func:`~hoil.experiments.fidelity.stands_still`), the queries it used and
     those its budget had released by the end (``queries_allowed``, ``None`` where the
-    budget is unlimited: below it, the budget never bound at the end), the expert whose
-    return is 1 on the normalised scale, and the hoil revision that trained it
-    (``None`` where a number was not logged)."""
+    budget is unlimited; a run that used fewer left part of its budget unspent), the
+    expert whose return is 1 on the normalised scale, and the hoil revision that trained
+    it (``None`` where a number was not logged)."""
 
     def number(value: float | None) -> float | None:
         return None if value is None or math.isnan(value) else float(value)
