@@ -207,8 +207,7 @@ def _curves(
     """Where a results folder varies ``axis`` (``budget`` or ``demos``) with the rest of
     a cell fixed (the paper's Fig. 3/11 and Fig. 12): per method one row of IQMs with
     their CIs and the mean queries used (and released), one column per value; below it,
-    whether each
-    method rises along the axis (``trends``, the folder's
+    whether each method rises along the axis (``trends``, the folder's
     :func:`~hoil.experiments.results.trends.axis_trends` rows: P(a run at the higher
     value ends above one at the lower) per step); and a figure of the curves
     (``status-<axis>-<env>.png``). Nothing for a folder that holds one value."""
