@@ -1,4 +1,4 @@
-"""Shared fixtures: quiet gymnasium's v4 deprecation notices, locate the seed docs."""
+"""Shared fixtures (gymnasium's v4 notices quieted, the seed docs located); one torch thread."""
 
 from __future__ import annotations
 
@@ -6,8 +6,16 @@ import os
 from pathlib import Path
 
 import pytest
+import torch
 
 REPO = Path(__file__).resolve().parents[1]
+
+# One torch thread in the test process, as `hoil train` uses by default: the tests that
+# drive networks directly run many small ops, which two threads slow down badly when
+# another process holds a core (the GAMA map test: 11 s alone, 38 s beside one busy
+# process and 180 s in a CI run beside other jobs, on two threads; 13 s beside one busy
+# process on one thread).
+torch.set_num_threads(1)
 
 
 def seeds_dir() -> Path | None:
