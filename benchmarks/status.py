@@ -18,7 +18,8 @@ number of demonstrations (Fig. 12) with the rest fixed, a curve table follows: p
 method its IQM, CI and mean queries used at each value (of those the budget released:
 below it, the method left budget unspent), and whether it rises from one
 value to the next (rliable's probability that a run at the higher value ends above
-one at the lower, with its CI and the runs on each side). Beside each ``scores.json``
+one at the lower, with its CI and the runs on each side), on the final evaluation and
+again on the mean of each run's last 5 evaluations. Beside each ``scores.json``
 it draws ``status-<env>.png`` (and PDF, SVG; ``status-<env>-b<budget>-d<demos>.png``
 per cell where a folder has several of one env): the IQMs as bars with their CIs and
 the references as grey lines, and ``status-budget-<env>.png`` /
@@ -181,9 +182,11 @@ def section(folder: Path, base: Path, reps: int, draw: bool = True) -> tuple[lis
         if draw:
             _figure(cell, refs, figure, f"{env}, {name}")
         figures.append(figure)
+    late_scores = cells_from_scores(rows, "last5")  # empty for scores.json files without it
     for axis in ("budget", "demos"):
         trends = axis_trends(scores, axis, reps)
-        part, drawn = _curves(compared, rows, trends, axis, folder, name, draw)
+        late = axis_trends(late_scores, axis, reps)
+        part, drawn = _curves(compared, rows, (trends, late), axis, folder, name, draw)
         lines += part
         figures += drawn
     lines += [f"![status]({Path(os.path.relpath(p, base)).as_posix()})" for p in figures] + [""]
@@ -198,7 +201,7 @@ RISES = {"budget": "budget", "demos": "number of demonstrations"}
 def _curves(
     compared: list[dict[str, Any]],
     rows: list[dict[str, Any]],
-    trends: list[dict[str, Any]],
+    trends: tuple[list[dict[str, Any]], list[dict[str, Any]]],
     axis: str,
     folder: Path,
     name: str,
@@ -207,10 +210,12 @@ def _curves(
     """Where a results folder varies ``axis`` (``budget`` or ``demos``) with the rest of
     a cell fixed (the paper's Fig. 3/11 and Fig. 12): per method one row of IQMs with
     their CIs and the mean queries used (and released), one column per value; below it,
-    whether each method rises along the axis (``trends``, the folder's
-    :func:`~hoil.experiments.results.trends.axis_trends` rows: P(a run at the higher
-    value ends above one at the lower) per step); and a figure of the curves
-    (``status-<axis>-<env>.png``). Nothing for a folder that holds one value."""
+    whether each method rises along the axis (``trends``: the folder's
+    :func:`~hoil.experiments.results.trends.axis_trends` rows, P(a run at the higher
+    value ends above one at the lower) per step, on the final evaluation and on the
+    mean of each run's last 5 evaluations, the second table left out where the scores
+    lack it); and a figure of the curves (``status-<axis>-<env>.png``). Nothing for a
+    folder that holds one value."""
     key, title, label = CURVES[axis]
     other = "demos" if axis == "budget" else "budget"
     lines: list[str] = []
@@ -246,12 +251,17 @@ def _curves(
                                f"({queries})")  # fmt: skip
             lines.append(f"| {method} | {' | '.join(entries)} |")
         lines.append("")
-        mine = [t for t in trends if t["env"] == env and t[other] == fixed]
-        if mine:
+        final, late = ([t for t in rows_of if t["env"] == env and t[other] == fixed]
+                       for rows_of in trends)  # fmt: skip
+        if final:
             lines += [f"Does it rise with the {RISES[axis]}? P(a run at the higher value ends "
                       "above a run at the lower) [95% CI], per step (rliable's probability of "
                       "improvement; 0.5: no direction):", "",
-                      trends_markdown(mine, methods)]  # fmt: skip
+                      trends_markdown(final, methods)]  # fmt: skip
+        if late:
+            lines += ["The same on the mean of each run's last 5 evaluations, which averages "
+                      "away one evaluation's noise (the final evaluation, above, is the "
+                      "paper's measure):", "", trends_markdown(late, methods)]  # fmt: skip
         figure = folder / f"status-{axis}-{env}.png"
         if draw:
             _curve_figure(cell, key, label, figure, f"{env}, {name}")

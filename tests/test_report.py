@@ -505,3 +505,89 @@ def test_several_folders_need_out_and_the_same_run_twice_is_an_error(
     assert main(["report", str(sweep), str(copy), "--out", str(tmp_path / "out")]) == 0
     rows = json.loads((tmp_path / "out" / "scores.json").read_text())
     assert sorted(r["seed"] for r in rows if r["env"] == "Swimmer-v5") == [0, 1, 2, 3, 7]
+
+
+def _set_normalised_curve(root: Path, env: str, method: str, budget: float, seed: int,
+                          curve: tuple[float, ...]) -> None:  # fmt: skip
+    """Overwrite a fake run's ``eval/normalised`` column with ``curve``, one per row."""
+    metrics = root / env / method / f"b{budget:g}" / "demos20" / f"seed{seed}" / "metrics.csv"
+    rows = list(csv.DictReader(metrics.open()))
+    for row, score in zip(rows, curve, strict=True):
+        row["eval/normalised"] = str(score)
+    with metrics.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def test_score_last5_ranks_on_the_mean_of_the_last_evaluations(tmp_path: Path) -> None:
+    """A lucky final evaluation decides the default ranking; ``--score last5`` ranks on
+    each run's last 5 evaluations instead, in the IQM table, the comparison and the
+    budget trend, and says so; scores.json is the same either way."""
+    # 6 evaluations per run. iwre ends high once after sitting low; gail-rand ends low
+    # once after sitting high. Final: iwre 0.9 > gail-rand 0.1. Last 5: iwre's mean is
+    # (0.2 * 4 + 0.9) / 5 = 0.34, gail-rand's (0.6 * 4 + 0.1) / 5 = 0.5.
+    curves = {"iwre": (0.0, 0.2, 0.2, 0.2, 0.2, 0.9), "gail-rand": (0.0, 0.6, 0.6, 0.6, 0.6, 0.1)}
+    for method, curve in curves.items():
+        for seed in range(2):
+            _fake_run(tmp_path, "Hopper-v5", method, 0.25, 20, seed,
+                      {"eval/return_mean": 1.0, "eval/normalised": 1.0}, steps=3072,
+                      done_steps=3072)  # fmt: skip
+            _set_normalised_curve(tmp_path, "Hopper-v5", method, 0.25, seed, curve)
+    # iwre at budget 0: flat 0.4, so along the budget the final rises (0.4 to 0.9), the
+    # last 5 fall (0.4 to 0.34)
+    for seed in range(2):
+        _fake_run(tmp_path, "Hopper-v5", "iwre", 0.0, 20, seed,
+                  {"eval/return_mean": 1.0, "eval/normalised": 0.4}, steps=3072,
+                  done_steps=3072)  # fmt: skip
+        _set_normalised_curve(tmp_path, "Hopper-v5", "iwre", 0.0, seed, (0.4,) * 6)
+
+    def read(score: str) -> tuple[dict[str, dict], str, list[dict]]:
+        out = tmp_path / f"report-{score}"
+        assert main(["report", str(tmp_path / "Hopper-v5"), "--out", str(out), "--reps", "200",
+                     "--score", score]) == 0  # fmt: skip
+        rows = json.loads((out / "comparisons.json").read_text())
+        at = {r["method"]: r for r in rows if r["budget"] == 0.25}
+        return at, (out / "report.md").read_text(), json.loads((out / "scores.json").read_text())
+
+    final, final_md, final_scores = read("final")
+    late, late_md, late_scores = read("last5")
+    assert final["iwre"]["iqm"] == pytest.approx(0.9) and final["iwre"]["score"] == "final"
+    assert final["gail-rand"]["iqm"] == pytest.approx(0.1)
+    assert final["gail-rand"]["p_improvement"] == 1.0
+    assert late["iwre"]["iqm"] == pytest.approx(0.34) and late["iwre"]["score"] == "last5"
+    assert late["gail-rand"]["iqm"] == pytest.approx(0.5)
+    assert late["gail-rand"]["p_improvement"] == 0.0
+    assert "## Normalised scores (the final evaluation)" in final_md
+    assert "## Normalised scores (the mean of the last 5 evaluations)" in late_md
+    assert "Score: the mean of the last 5 evaluations (normalised)." in late_md
+    # the budget trend of iwre, 0 -> 0.25: rises on the final evaluation, falls on the last 5
+    assert re.search(r"\| iwre \| 1\.00 \[1\.00, 1\.00\] \(2 and 2 runs\) \|", final_md)
+    assert re.search(r"\| iwre \| 0\.00 \[0\.00, 0\.00\] \(2 and 2 runs\) \|", late_md)
+    assert "(the mean of the last 5 evaluations), 0.5 for" in late_md
+    assert final_scores == late_scores
+
+
+def test_an_unknown_score_is_refused(sweep: Path, capsys) -> None:
+    from hoil.errors import HoilError
+    from hoil.experiments.results.comparisons import cells_from_scores
+    from hoil.experiments.results.report import write_report
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["report", str(sweep), "--score", "best"])
+    assert exit_info.value.code == 2 and "invalid choice: 'best'" in capsys.readouterr().err
+    with pytest.raises(HoilError, match="unknown score 'best'; known: final, last5"):
+        write_report(sweep, score="best")
+    with pytest.raises(HoilError, match="unknown score 'peak'"):
+        cells_from_scores([], score="peak")
+
+
+def test_cells_from_scores_reads_the_score_asked_for() -> None:
+    from hoil.experiments.results.comparisons import cells_from_scores
+
+    ends = ((0.9, 0.3), (0.8, None), (0.7, 0.2))  # (final, last 5) per seed
+    rows = [{"env": "Hopper-v5", "method": "iwre", "budget_ratio": "0.25", "demos": 20,
+             "seed": seed, "final_normalised": final, "last5_normalised": late}
+            for seed, (final, late) in enumerate(ends)]  # fmt: skip
+    assert cells_from_scores(rows) == {("Hopper-v5", 0.25, 20): {"iwre": [0.9, 0.8, 0.7]}}
+    assert cells_from_scores(rows, "last5") == {("Hopper-v5", 0.25, 20): {"iwre": [0.3, 0.2]}}

@@ -115,3 +115,21 @@ def test_a_budget_study_gets_its_curve_table_and_figure(tmp_path: Path) -> None:
         assert (folder / bars).read_bytes()[:4] == b"\x89PNG"
         assert text.count(f"/{bars})") == 1
     assert not (folder / "status-Hopper-v5.png").exists()
+
+
+def test_a_budget_study_also_says_whether_the_last_5_evaluations_rise(tmp_path: Path) -> None:
+    """Beside the final evaluation's trend, the one on the mean of the last 5
+    evaluations (``last5_normalised``): here the final rises, the last 5 fall."""
+    folder = tmp_path / "results" / "budget-study-test"
+    folder.mkdir(parents=True)
+    rows = [{**_row("iwre", s, 0.1 + s / 10, "0"), "last5_normalised": 0.5} for s in range(3)]
+    rows += [{**_row("iwre", s, 0.6, "0.5"), "last5_normalised": 0.2 + s / 10} for s in range(3)]
+    (folder / "scores.json").write_text(json.dumps(rows))
+    (tmp_path / "README.md").write_text("<!-- results:begin -->\n<!-- results:end -->\n")
+    done = _status(tmp_path)
+    assert done.returncode == 0, done.stderr
+    text = (tmp_path / "README.md").read_text()
+    rises = "| --- | --- |\n| iwre | 1.00 [1.00, 1.00] (3 and 3 runs) |\n"
+    falls = "| --- | --- |\n| iwre | 0.00 [0.00, 0.00] (3 and 3 runs) |\n"
+    late = text.index("The same on the mean of each run's last 5 evaluations")
+    assert text.index(rises) < late < text.index(falls)

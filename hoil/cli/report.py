@@ -1,9 +1,10 @@
 """``hoil report``: a sweep's figures, report.md and IQM table with bootstrap
 confidence intervals (rliable), from its run folders.
 
-    hoil report SWEEP_DIR [SWEEP_DIR ...] [--out DIR] [--method iwre]
+    hoil report SWEEP_DIR [SWEEP_DIR ...] [--out DIR] [--method iwre] [--score last5]
         figures, report.md, IQM table (rliable), METHOD against the others env by env;
-        several folders (a campaign's archived sweeps) are pooled, --out then needed
+        several folders (a campaign's archived sweeps) are pooled, --out then needed;
+        --score last5 ranks on the mean of each run's last 5 evaluations, not the final one
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import argparse
 from pathlib import Path
 
 from hoil.cli.parsing import _reps
+from hoil.experiments.results.collect import SCORES
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -28,13 +30,19 @@ def register(commands: argparse._SubParsersAction) -> None:
     report.add_argument("--method", type=_method_name, default="iwre",
                         help="the method set against every other, env by env, with "
                              "rliable's probability of improvement (default: iwre)")  # fmt: skip
+    report.add_argument("--score", choices=sorted(SCORES), default="final",
+                        help="what the IQMs, CIs and probabilities rank: the final "
+                             "evaluation (default, the paper's) or the mean of each run's "
+                             "last 5 evaluations")  # fmt: skip
     report.set_defaults(func=_cmd_report)
 
 
 def _cmd_report(args: argparse.Namespace) -> None:
     from hoil.experiments.results.report import write_report
 
-    written = write_report(args.sweep_dir, args.out, reps=args.reps, log=print, method=args.method)
+    written = write_report(
+        args.sweep_dir, args.out, reps=args.reps, log=print, method=args.method, score=args.score
+    )
     report, scores, comparisons, *figures = written
     print(
         f"report: {report}, with {scores.name}, {comparisons.name} and {len(figures)} "

@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import statistics
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -64,6 +65,44 @@ class RunResult:
 
     def final(self, key: str = "eval/normalised") -> float:
         return self.rows[-1][key] if self.rows else math.nan
+
+
+LATE_EVALUATIONS = 5
+"""How many of a run's last evaluations :func:`late_and_peak` averages."""
+
+
+def late_and_peak(run: RunResult, key: str = "eval/normalised") -> tuple[float, float]:
+    """The mean of ``key`` over the run's last :data:`LATE_EVALUATIONS` evaluations and
+    its highest value over the run (``nan`` where never logged): the final
+    evaluation beside what the run reached and what it kept, so that a run that
+    collapsed at the end, or whose final episodes were lucky, shows."""
+    values = [row[key] for row in run.rows if not math.isnan(row.get(key, math.nan))]
+    if not values:
+        return math.nan, math.nan
+    return statistics.fmean(values[-LATE_EVALUATIONS:]), max(values)
+
+
+SCORES = {
+    "final": "the final evaluation",
+    f"last{LATE_EVALUATIONS}": f"the mean of the last {LATE_EVALUATIONS} evaluations",
+}
+"""The scores a report can rank runs by (``hoil report --score``), and what each is.
+``final`` is the paper's measure. One evaluation of a few episodes at one step is
+noisy: between neighbouring budgets, three runs a side ranked by it cannot tell
+which is higher (Walker2d's IWRE at budgets 0.01 and 0.03). The mean of a run's
+last evaluations averages that noise away, at the price of weighing in where the
+run stood a little before the end."""
+
+
+def run_score(run: RunResult, key: str = "eval/normalised", score: str = "final") -> float:
+    """A run's ``score`` of ``key`` (one of :data:`SCORES`): its final evaluation's
+    value, or the mean of its last :data:`LATE_EVALUATIONS`; ``nan`` where never
+    logged."""
+    if score not in SCORES:
+        raise HoilError(f"unknown score {score!r}; known: {', '.join(SCORES)}")
+    if score == "final":
+        return run.rows[-1].get(key, math.nan) if run.rows else math.nan
+    return late_and_peak(run, key)[0]
 
 
 def collect_runs(root: Path, finished_only: bool = True) -> list[RunResult]:

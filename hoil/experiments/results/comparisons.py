@@ -3,14 +3,15 @@
 The pooled score table (:func:`~hoil.experiments.results.tables.score_table`) averages
 over envs; a claim such as "IWRE above every baseline on every split" is per env.
 :func:`env_comparisons` gives, for each env (and budget and demonstration count) in
-which ``method`` ran, every method's IQM of the final normalised score with its 95%
-bootstrap CI, and ``P(method > other)``, the probability that a run of ``method``
-scores above a run of the other (Agarwal et al. 2021; Mann-Whitney's U over
-``runs_x * runs_y``), with its 95% CI. The best baseline is the one of highest IQM
-among the paper's baselines (its methods but IWRE, and not IWRE's variants such as
-``iwre-fill``) that learn without the true reward: PPO-L's reward is the env's own,
-so it is a reference, not a baseline. :func:`compare_cells` does the
-same from scores alone, e.g. a committed ``scores.json`` (:func:`cells_from_scores`).
+which ``method`` ran, every method's IQM of the final normalised score (or of the mean
+of the last evaluations: ``score``) with its 95% bootstrap CI, and ``P(method >
+other)``, the probability that a run of ``method`` scores above a run of the other
+(Agarwal et al. 2021; Mann-Whitney's U over ``runs_x * runs_y``), with its 95% CI.
+The best baseline is the one of highest IQM among the paper's baselines (its methods
+but IWRE, and not IWRE's variants such as ``iwre-fill``) that learn without the true
+reward: PPO-L's reward is the env's own, so it is a reference, not a baseline.
+:func:`compare_cells` does the same from scores alone, e.g. a committed
+``scores.json`` (:func:`cells_from_scores`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from collections import defaultdict
 from collections.abc import Sequence
 from typing import Any
 
-from hoil.experiments.results.collect import RunResult, budget_label, group_by
+from hoil.experiments.results.collect import RunResult, budget_label, group_by, run_score
 
 
 def _baselines() -> frozenset[str]:
@@ -43,24 +44,35 @@ ScoreCells = dict[tuple[str, float, int], dict[str, list[float]]]
 """Final scores by (env, budget ratio, demonstrations), then by method: one per run."""
 
 
-def cells_from_runs(results: Sequence[RunResult], key: str = "eval/normalised") -> ScoreCells:
-    """The final ``key`` of every finished run with one, by cell and method."""
+def cells_from_runs(
+    results: Sequence[RunResult], key: str = "eval/normalised", score: str = "final"
+) -> ScoreCells:
+    """The ``score`` of ``key`` (:data:`~hoil.experiments.results.collect.SCORES`: the
+    final evaluation, or the mean of the last ones) of every finished run with one, by
+    cell and method."""
     cells: ScoreCells = defaultdict(dict)
     for (env, name, budget, demos), runs in group_by(results).items():
-        scores = [r.final(key) for r in runs if key in r.rows[-1]]
+        scores = [run_score(r, key, score) for r in runs]
         scores = [s for s in scores if not math.isnan(s)]
         if scores:
             cells[(env, budget, demos)][name] = scores
     return dict(cells)
 
 
-def cells_from_scores(rows: Sequence[dict[str, Any]]) -> ScoreCells:
-    """The same from ``scores.json`` rows (``final_normalised``; ``None`` left out)."""
+def cells_from_scores(rows: Sequence[dict[str, Any]], score: str = "final") -> ScoreCells:
+    """The same from ``scores.json`` rows (``final_normalised``, or ``last5_normalised``
+    for ``score="last5"``; ``None`` left out)."""
+    from hoil.errors import HoilError
+    from hoil.experiments.results.collect import SCORES
+
+    if score not in SCORES:
+        raise HoilError(f"unknown score {score!r}; known: {', '.join(SCORES)}")
+    column = f"{score}_normalised"
     cells: ScoreCells = defaultdict(lambda: defaultdict(list))
     for row in sorted(rows, key=lambda r: r["seed"]):
-        if row.get("final_normalised") is not None:
+        if row.get(column) is not None:
             cell = (row["env"], float(row["budget_ratio"]), int(row["demos"] or 0))
-            cells[cell][row["method"]].append(float(row["final_normalised"]))
+            cells[cell][row["method"]].append(float(row[column]))
     return {cell: dict(by_method) for cell, by_method in cells.items()}
 
 
@@ -70,18 +82,25 @@ def env_comparisons(
     key: str = "eval/normalised",
     reps: int = 10_000,
     seed: int = 0,
+    score: str = "final",
 ) -> list[dict[str, Any]]:
-    """:func:`compare_cells` on the final ``key`` of the finished runs ``results``."""
-    return compare_cells(cells_from_runs(results, key), method, reps, seed)
+    """:func:`compare_cells` on the ``score`` of ``key`` (the final evaluation, or the
+    mean of the last ones) of the finished runs ``results``."""
+    return compare_cells(cells_from_runs(results, key, score), method, reps, seed, score)
 
 
 def compare_cells(
-    cells: ScoreCells, method: str = "iwre", reps: int = 10_000, seed: int = 0
+    cells: ScoreCells,
+    method: str = "iwre",
+    reps: int = 10_000,
+    seed: int = 0,
+    score: str = "final",
 ) -> list[dict[str, Any]]:
     """Per (env, budget, demos) in which ``method`` has scores, one row per method of
     that cell (``method`` first, then by IQM, highest first) with ``env``, ``budget``,
     ``demos``, ``method``, ``runs``, ``iqm``, ``iqm_low``, ``iqm_high``, ``true_reward``,
-    ``best_baseline`` and, for the others, ``p_improvement`` (P(``method`` > it)),
+    ``best_baseline``, ``score`` (which score ``cells`` holds, as given: ``final`` or
+    ``last5``) and, for the others, ``p_improvement`` (P(``method`` > it)),
     ``p_low`` and ``p_high``; ``reps`` bootstrap resamples, seeded. An empty list if
     ``method`` has no scores."""
     import numpy as np
@@ -117,6 +136,7 @@ def compare_cells(
                 "iqm_high": float(iqm_ci[name][1, 0]),
                 "true_reward": _learns_true_reward(name),
                 "best_baseline": False,
+                "score": score,
             }
             if name in p:
                 row |= {
@@ -134,7 +154,10 @@ def compare_cells(
 
 
 def comparisons_markdown(rows: Sequence[dict[str, Any]], method: str, reps: int) -> str:
-    """:func:`env_comparisons`'s rows as one markdown table per (env, budget, demos)."""
+    """:func:`env_comparisons`'s rows as one markdown table per (env, budget, demos); the
+    note below says which score they rank (the rows' ``score``)."""
+    from hoil.experiments.results.collect import SCORES
+
     if not rows:
         return f"No run of {method} with a normalised score.\n"
     out: list[str] = []
@@ -162,8 +185,8 @@ def comparisons_markdown(rows: Sequence[dict[str, Any]], method: str, reps: int)
             f"| {improvement} |"
         )
     return (
-        "\n".join(out)
-        + f"\n\nP({method} > X): the probability that a run of {method} ends above a run of X "
+        "\n".join(out) + f"\n\nScore: {SCORES[rows[0].get('score', 'final')]} (normalised). "
+        f"P({method} > X): the probability that a run of {method} scores above a run of X "
         f"on that env (rliable's probability of improvement); CIs from {reps:,} bootstrap "
         "resamples of the runs, percentile method. The best baseline is the paper's "
         "baseline of highest IQM (not IWRE or its variants, and not PPO-L, which learns "

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from hoil.errors import HoilError
-from hoil.experiments.results.collect import RunResult, collect_runs, group_by
+from hoil.experiments.results.collect import SCORES, RunResult, collect_runs, group_by
 from hoil.experiments.results.comparisons import (
     cells_from_runs,
     compare_cells,
@@ -45,6 +45,7 @@ def write_report(
     reps: int = 10_000,
     log: Callable[[str], None] | None = None,
     method: str = "iwre",
+    score: str = "final",
 ) -> list[Path]:
     """``report.md``, ``scores.json`` (one row per run), ``comparisons.json`` (``method``
     against the others, env by env) and the figures of the runs under ``roots`` (a
@@ -55,7 +56,15 @@ def write_report(
     report says per method whether the score rises along it
     (:mod:`~hoil.experiments.results.trends`). Only finished runs count; the report
     says how many unfinished ones it left out. The same run found twice (an archive
-    given with the sweep it came from) is an error, not a seed counted twice."""
+    given with the sweep it came from) is an error, not a seed counted twice.
+
+    ``score`` is what the IQMs, CIs, probabilities of improvement and trends rank:
+    ``final``, the final evaluation (the paper's measure), or ``last5``, the mean of
+    each run's last 5 evaluations (:data:`~hoil.experiments.results.collect.SCORES`).
+    The per-cell table and ``scores.json`` carry both whichever is chosen; the figures
+    draw the final evaluation."""
+    if score not in SCORES:
+        raise HoilError(f"unknown score {score!r}; known: {', '.join(SCORES)}")
     say = log or (lambda line: None)
     folders = [Path(roots)] if isinstance(roots, str | Path) else [Path(r) for r in roots]
     if not folders:
@@ -87,10 +96,10 @@ def write_report(
     if efficiency:
         figures.append(plot_query_efficiency(results, out / "query-efficiency.png"))
     say(f"{len(figures)} figures; interquartile means with {reps:,} bootstrap resamples ...")
-    scores = score_table(results, reps=reps)
-    final_scores = cells_from_runs(results)
-    against = compare_cells(final_scores, method=method, reps=reps)
-    trends = {axis: axis_trends(final_scores, axis, reps) for axis in AXES}
+    scores = score_table(results, reps=reps, score=score)
+    ranked = cells_from_runs(results, score=score)
+    against = compare_cells(ranked, method=method, reps=reps, score=score)
+    trends = {axis: axis_trends(ranked, axis, reps) for axis in AXES}
     pooled_from = ["Pooled from " + ", ".join(f"`{root.name}`" for root in folders) + ".", ""]
     text = [
         f"# Sweep report: {folders[0].name if len(folders) == 1 else f'{len(folders)} sweeps'}",
@@ -103,15 +112,15 @@ def write_report(
             else "."
         ),
         "",
-        "## Normalised scores (final evaluation)",
+        f"## Normalised scores ({SCORES[score]})",
         "",
-        scores_markdown(scores, reps)
+        scores_markdown(scores, reps, score)
         if scores
         else "No run has a normalised score (no zoo card).\n",
         f"## {method} against every other method, env by env",
         "",
         comparisons_markdown(against, method, reps),
-        *(line for axis, rows in trends.items() for line in trends_section(rows, axis)),
+        *(line for axis, rows in trends.items() for line in trends_section(rows, axis, score)),
         "## Final results per cell",
         "",
         "Means over seeds of the final evaluation. Length, x distance, target distance "

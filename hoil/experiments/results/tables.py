@@ -10,7 +10,13 @@ from collections import defaultdict
 from collections.abc import Sequence
 from typing import Any
 
-from hoil.experiments.results.collect import RunResult, budget_label, group_by
+from hoil.experiments.results.collect import (
+    LATE_EVALUATIONS,
+    RunResult,
+    budget_label,
+    group_by,
+    late_and_peak,
+)
 
 
 def final_scores_markdown(
@@ -48,10 +54,16 @@ def final_scores_markdown(
 
 
 def score_table(
-    results: Sequence[RunResult], key: str = "eval/normalised", reps: int = 10_000, seed: int = 0
+    results: Sequence[RunResult],
+    key: str = "eval/normalised",
+    reps: int = 10_000,
+    seed: int = 0,
+    score: str = "final",
 ) -> list[dict[str, Any]]:
     """Per algorithm (method, budget, demos) over the envs (tasks) the table shares
-    (:func:`shared_tasks`): the interquartile mean and the mean of the final ``key``,
+    (:func:`shared_tasks`): the interquartile mean and the mean of ``key``'s ``score``
+    (:data:`~hoil.experiments.results.collect.SCORES`: the final evaluation's value, or
+    the mean of the last evaluations),
     and 95% stratified bootstrap confidence intervals of the IQM (``reps`` resamples,
     seeded), by ``rliable``. Each env contributes its first ``runs`` seeds, ``runs``
     being the fewest seeds any of those envs has for the algorithm (rliable's score
@@ -66,7 +78,7 @@ def score_table(
     from hoil.experiments.results.intervals import interval_estimates
 
     per_algorithm: dict[tuple[str, float, int], dict[str, list[float]]] = defaultdict(dict)
-    for (env, budget, demos), by_method in cells_from_runs(results, key).items():
+    for (env, budget, demos), by_method in cells_from_runs(results, key, score).items():
         for method, scores in by_method.items():
             per_algorithm[(method, budget, demos)][env] = scores
     shared = shared_tasks(per_algorithm)
@@ -161,21 +173,6 @@ def _last(run: RunResult, key: str) -> float:
 def _mean_of(runs: Sequence[RunResult], key: str) -> float:
     values = [_last(r, key) for r in runs]
     return statistics.fmean(values) if values else math.nan
-
-
-LATE_EVALUATIONS = 5
-"""How many of a run's last evaluations :func:`late_and_peak` averages."""
-
-
-def late_and_peak(run: RunResult, key: str = "eval/normalised") -> tuple[float, float]:
-    """The mean of ``key`` over the run's last :data:`LATE_EVALUATIONS` evaluations and
-    its highest value over the run (``nan`` where never logged): the final
-    evaluation beside what the run reached and what it kept, so that a run that
-    collapsed at the end, or whose final episodes were lucky, shows."""
-    values = [row[key] for row in run.rows if not math.isnan(row.get(key, math.nan))]
-    if not values:
-        return math.nan, math.nan
-    return statistics.fmean(values[-LATE_EVALUATIONS:]), max(values)
 
 
 def cells_markdown(results: Sequence[RunResult]) -> str:
@@ -345,7 +342,11 @@ def _left_out_env(env: str, rows_there: list[tuple[str, int]], n_rows: int) -> s
     return f"{env} (runs so far from {len(rows_there)} of the {n_rows} rows: {names})"
 
 
-def scores_markdown(rows: Sequence[dict[str, Any]], reps: int) -> str:
+def scores_markdown(rows: Sequence[dict[str, Any]], reps: int, score: str = "final") -> str:
+    """:func:`score_table`'s rows as a markdown table, with a note on the envs it leaves
+    out and on what the numbers are (of which ``score``, as the rows were made)."""
+    from hoil.experiments.results.collect import SCORES
+
     lines = [
         "| method | budget | demos | envs (tasks) | runs per env | IQM | 95% CI (IQM) | mean |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -374,7 +375,8 @@ def scores_markdown(rows: Sequence[dict[str, Any]], reps: int) -> str:
     return (
         "\n".join(lines)
         + note
-        + "\n\nIQM: the mean of the middle 50% of the final scores of all runs on all envs; "
+        + f"\n\nScore: {SCORES[score]} (normalised). IQM: the mean of the middle 50% of the "
+        "scores of all runs on all envs; "
         f"95% CIs: {reps:,} stratified bootstrap resamples (runs resampled within each "
         "env), percentile method, by rliable.\n"
     )

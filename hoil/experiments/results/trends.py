@@ -115,19 +115,23 @@ def trends_markdown(rows: Sequence[dict[str, Any]], methods: Sequence[str] | Non
 SECTION_TITLES = {"budget": "Along the budget", "demos": "Along the demonstrations"}
 
 
-def trends_section(rows: Sequence[dict[str, Any]], axis: str) -> list[str]:
+def trends_section(rows: Sequence[dict[str, Any]], axis: str, score: str = "final") -> list[str]:
     """A report's section of :func:`axis_trends`' rows along ``axis``: a heading, what
-    the numbers are, and one :func:`trends_markdown` table per env and fixed value
-    (IWRE first); no lines where there are no rows."""
+    the numbers are (of which ``score``: the final evaluation, or the mean of the last
+    ones), and one :func:`trends_markdown` table per env and fixed value (IWRE first);
+    no lines where there are no rows."""
+    from hoil.experiments.results.collect import SCORES
+
     if not rows:
         return []
     _, fixed = AXES[axis]
     lines = [
         f"## {SECTION_TITLES[axis]}",
         "",
-        "P(a run at the higher value ends above a run at the lower) [95% CI], for each "
+        "P(a run at the higher value scores above a run at the lower) [95% CI], for each "
         "step between neighbouring values and from the lowest to the highest: rliable's "
-        "probability of improvement of the final normalised score, 0.5 for no direction.",
+        f"probability of improvement of the normalised score ({SCORES[score]}), 0.5 for "
+        "no direction.",
         "",
     ]
     for env, held in sorted({(r["env"], r[fixed]) for r in rows}):
