@@ -542,16 +542,23 @@ def test_score_last5_ranks_on_the_mean_of_the_last_evaluations(tmp_path: Path) -
                   done_steps=3072)  # fmt: skip
         _set_normalised_curve(tmp_path, "Hopper-v5", "iwre", 0.0, seed, (0.4,) * 6)
 
-    def read(score: str) -> tuple[dict[str, dict], str, list[dict]]:
-        out = tmp_path / f"report-{score}"
+    out = tmp_path / "report"
+
+    def read(score: str, suffix: str) -> tuple[dict[str, dict], str, list[dict]]:
         assert main(["report", str(tmp_path / "Hopper-v5"), "--out", str(out), "--reps", "200",
                      "--score", score]) == 0  # fmt: skip
-        rows = json.loads((out / "comparisons.json").read_text())
+        rows = json.loads((out / f"comparisons{suffix}.json").read_text())
         at = {r["method"]: r for r in rows if r["budget"] == 0.25}
-        return at, (out / "report.md").read_text(), json.loads((out / "scores.json").read_text())
+        report = (out / f"report{suffix}.md").read_text()
+        return at, report, json.loads((out / "scores.json").read_text())
 
-    final, final_md, final_scores = read("final")
-    late, late_md, late_scores = read("last5")
+    final, final_md, final_scores = read("final", "")
+    figures = {p.name: p.read_bytes() for p in out.glob("*.png")}
+    late, late_md, late_scores = read("last5", "-last5")
+    # the last-5 report sits beside the final one: that one is still there, figures shared
+    assert json.loads((out / "comparisons.json").read_text())[0]["score"] == "final"
+    assert (out / "report.md").read_text() == final_md
+    assert figures and {p.name: p.read_bytes() for p in out.glob("*.png")} == figures
     assert final["iwre"]["iqm"] == pytest.approx(0.9) and final["iwre"]["score"] == "final"
     assert final["gail-rand"]["iqm"] == pytest.approx(0.1)
     assert final["gail-rand"]["p_improvement"] == 1.0

@@ -4,7 +4,8 @@ confidence intervals (rliable), from its run folders.
     hoil report SWEEP_DIR [SWEEP_DIR ...] [--out DIR] [--method iwre] [--score last5]
         figures, report.md, IQM table (rliable), METHOD against the others env by env;
         several folders (a campaign's archived sweeps) are pooled, --out then needed;
-        --score last5 ranks on the mean of each run's last 5 evaluations, not the final one
+        --score last5 ranks on the mean of each run's last 5 evaluations, not the final one,
+        in report-last5.md and comparisons-last5.json beside the final one's files
 """
 
 from __future__ import annotations

@@ -62,7 +62,9 @@ def write_report(
     ``final``, the final evaluation (the paper's measure), or ``last5``, the mean of
     each run's last 5 evaluations (:data:`~hoil.experiments.results.collect.SCORES`).
     The per-cell table and ``scores.json`` carry both whichever is chosen; the figures
-    draw the final evaluation."""
+    draw the final evaluation. Any other score than ``final`` writes ``report-<score>.md``
+    and ``comparisons-<score>.json``, so that both reports can share one folder, its
+    figures and its ``scores.json``, which are the same either way."""
     if score not in SCORES:
         raise HoilError(f"unknown score {score!r}; known: {', '.join(SCORES)}")
     say = log or (lambda line: None)
@@ -154,11 +156,12 @@ def write_report(
             "",
         ]
     text += ["## Figures", "", *(f"![{p.stem}]({p.name})" for p in figures), ""]
-    report = out / "report.md"
+    suffix = "" if score == "final" else f"-{score}"  # beside the final one, sharing its figures
+    report = out / f"report{suffix}.md"
     atomic_write_text(report, "\n".join(text))
     scores_path = out / "scores.json"
     atomic_write_text(scores_path, json.dumps(run_scores(results), indent=1) + "\n")
-    comparisons_path = out / "comparisons.json"
+    comparisons_path = out / f"comparisons{suffix}.json"
     atomic_write_text(comparisons_path, json.dumps(against, indent=1) + "\n")
     return [report, scores_path, comparisons_path, *figures]
 
