@@ -21,7 +21,14 @@ from collections import defaultdict
 from collections.abc import Sequence
 from typing import Any
 
-from hoil.experiments.results.collect import RunResult, budget_label, group_by, run_score
+from hoil.errors import HoilError
+from hoil.experiments.results.collect import (
+    SCORES,
+    RunResult,
+    budget_label,
+    group_by,
+    run_score,
+)
 
 
 def _baselines() -> frozenset[str]:
@@ -32,7 +39,6 @@ def _baselines() -> frozenset[str]:
 
 def _learns_true_reward(method: str) -> bool:
     from hoil.algorithms.registry import make_method
-    from hoil.errors import HoilError
 
     try:
         return bool(make_method(method).uses_true_reward)
@@ -41,7 +47,8 @@ def _learns_true_reward(method: str) -> bool:
 
 
 ScoreCells = dict[tuple[str, float, int], dict[str, list[float]]]
-"""Final scores by (env, budget ratio, demonstrations), then by method: one per run."""
+"""Scores by (env, budget ratio, demonstrations), then by method: one per run (its final
+evaluation, or the mean of its last ones: :data:`~hoil.experiments.results.collect.SCORES`)."""
 
 
 def cells_from_runs(
@@ -62,9 +69,6 @@ def cells_from_runs(
 def cells_from_scores(rows: Sequence[dict[str, Any]], score: str = "final") -> ScoreCells:
     """The same from ``scores.json`` rows (``final_normalised``, or ``last5_normalised``
     for ``score="last5"``; ``None`` left out)."""
-    from hoil.errors import HoilError
-    from hoil.experiments.results.collect import SCORES
-
     if score not in SCORES:
         raise HoilError(f"unknown score {score!r}; known: {', '.join(SCORES)}")
     column = f"{score}_normalised"
@@ -156,8 +160,6 @@ def compare_cells(
 def comparisons_markdown(rows: Sequence[dict[str, Any]], method: str, reps: int) -> str:
     """:func:`env_comparisons`'s rows as one markdown table per (env, budget, demos); the
     note below says which score they rank (the rows' ``score``)."""
-    from hoil.experiments.results.collect import SCORES
-
     if not rows:
         return f"No run of {method} with a normalised score.\n"
     out: list[str] = []

@@ -12,6 +12,7 @@ from typing import Any
 
 from hoil.experiments.results.collect import (
     LATE_EVALUATIONS,
+    SCORES,
     RunResult,
     budget_label,
     group_by,
@@ -345,8 +346,6 @@ def _left_out_env(env: str, rows_there: list[tuple[str, int]], n_rows: int) -> s
 def scores_markdown(rows: Sequence[dict[str, Any]], reps: int, score: str = "final") -> str:
     """:func:`score_table`'s rows as a markdown table, with a note on the envs it leaves
     out and on what the numbers are (of which ``score``, as the rows were made)."""
-    from hoil.experiments.results.collect import SCORES
-
     lines = [
         "| method | budget | demos | envs (tasks) | runs per env | IQM | 95% CI (IQM) | mean |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",

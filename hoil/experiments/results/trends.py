@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from hoil.errors import HoilError
+from hoil.experiments.results.collect import SCORES
 from hoil.experiments.results.comparisons import ScoreCells
 
 AXES = {"budget": ("budget", "demos"), "demos": ("demos", "budget")}
@@ -40,7 +41,7 @@ def axis_trends(
     fixed value, method and step: ``env``, ``axis``, the fixed key (``demos`` for a
     budget trend, ``budget`` for a demonstrations one) and its value, ``method``,
     ``low``, ``high`` (the two values), ``runs_low``, ``runs_high``, ``iqm_low``,
-    ``iqm_high`` (their IQMs of the final score), ``p_rises`` (P(high > low)),
+    ``iqm_high`` (their IQMs of the score ``cells`` holds), ``p_rises`` (P(high > low)),
     ``p_ci_low`` and ``p_ci_high``; ``reps`` bootstrap resamples, seeded. An empty
     list where no method has runs at two values."""
     from hoil.experiments.results.aggregates import iqm, probability_of_improvement
@@ -120,8 +121,6 @@ def trends_section(rows: Sequence[dict[str, Any]], axis: str, score: str = "fina
     the numbers are (of which ``score``: the final evaluation, or the mean of the last
     ones), and one :func:`trends_markdown` table per env and fixed value (IWRE first);
     no lines where there are no rows."""
-    from hoil.experiments.results.collect import SCORES
-
     if not rows:
         return []
     _, fixed = AXES[axis]
