@@ -94,12 +94,17 @@ last evaluations averages that noise away, at the price of weighing in where the
 run stood a little before the end."""
 
 
+def check_score(score: str) -> None:
+    """A one-line :class:`HoilError` unless ``score`` is one of :data:`SCORES`."""
+    if score not in SCORES:
+        raise HoilError(f"unknown score {score!r}; known: {', '.join(SCORES)}")
+
+
 def run_score(run: RunResult, key: str = "eval/normalised", score: str = "final") -> float:
     """A run's ``score`` of ``key`` (one of :data:`SCORES`): its final evaluation's
     value, or the mean of its last :data:`LATE_EVALUATIONS`; ``nan`` where never
     logged."""
-    if score not in SCORES:
-        raise HoilError(f"unknown score {score!r}; known: {', '.join(SCORES)}")
+    check_score(score)
     if score == "final":
         return run.rows[-1].get(key, math.nan) if run.rows else math.nan
     return late_and_peak(run, key)[0]

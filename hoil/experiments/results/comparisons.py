@@ -26,6 +26,7 @@ from hoil.experiments.results.collect import (
     SCORES,
     RunResult,
     budget_label,
+    check_score,
     group_by,
     run_score,
 )
@@ -69,8 +70,7 @@ def cells_from_runs(
 def cells_from_scores(rows: Sequence[dict[str, Any]], score: str = "final") -> ScoreCells:
     """The same from ``scores.json`` rows (``final_normalised``, or ``last5_normalised``
     for ``score="last5"``; ``None`` left out)."""
-    if score not in SCORES:
-        raise HoilError(f"unknown score {score!r}; known: {', '.join(SCORES)}")
+    check_score(score)
     column = f"{score}_normalised"
     cells: ScoreCells = defaultdict(lambda: defaultdict(list))
     for row in sorted(rows, key=lambda r: r["seed"]):

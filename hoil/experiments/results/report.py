@@ -15,7 +15,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from hoil.errors import HoilError
-from hoil.experiments.results.collect import SCORES, RunResult, collect_runs, group_by
+from hoil.experiments.results.collect import (
+    SCORES,
+    RunResult,
+    check_score,
+    collect_runs,
+    group_by,
+)
 from hoil.experiments.results.comparisons import (
     cells_from_runs,
     compare_cells,
@@ -65,8 +71,7 @@ def write_report(
     draw the final evaluation. Any other score than ``final`` writes ``report-<score>.md``
     and ``comparisons-<score>.json``, so that both reports can share one folder, its
     figures and its ``scores.json``, which are the same either way."""
-    if score not in SCORES:
-        raise HoilError(f"unknown score {score!r}; known: {', '.join(SCORES)}")
+    check_score(score)
     say = log or (lambda line: None)
     folders = [Path(roots)] if isinstance(roots, str | Path) else [Path(r) for r in roots]
     if not folders:
