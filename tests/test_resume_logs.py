@@ -26,6 +26,8 @@ import numpy as np
 import pytest
 
 from hoil.algorithms.core import PPOConfig
+from hoil.data.datasets import dataset_source
+from hoil.data.store import read_manifest
 from hoil.errors import HoilError
 from hoil.experiments.run import Run, RunConfig
 from hoil.testing import random_zoo_policy, run_cli
@@ -216,6 +218,42 @@ def test_a_run_recorded_before_a_field_existed_resumes_with_its_default(
         greedy = {**record["config"]["evaluation"], "deterministic": True}
         mine = RunConfig.from_dict({**record["config"], "evaluation": greedy})
         Run(mine, older, log=lambda _: None).train(resume=True)
+
+
+def test_a_run_records_its_datasets_and_a_resume_on_other_data_says_so(
+    world: dict[str, Path], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """config.json names each dataset by id and digest (regenerated on this machine:
+    the same digest); a resume on other datasets (as a run moved to a machine whose
+    data came out otherwise would meet) goes on, warns and records from which step."""
+    monkeypatch.setenv("HOIL_CACHE", str(world["root"] / "cache"))
+    datasets = json.loads((world["whole"] / "config.json").read_text())["datasets"]
+    folders = sorted((world["root"] / "cache" / "minari" / "hoil" / "Hopper-v5").glob("*-v0"))
+    assert [d.split("@")[0] for d in datasets] == [
+        "hoil/Hopper-v5/demos-" + folders[0].name.split("demos-")[1],
+        "hoil/Hopper-v5/evolving-" + folders[1].name.split("evolving-")[1],
+    ]
+    assert datasets == [dataset_source(read_manifest(f)) for f in folders]
+    for folder in folders:  # regenerated from the same seeds and policy, here
+        shutil.rmtree(folder)
+    older = _copy(world, "other-data")
+    record = json.loads((older / "config.json").read_text())
+    elsewhere = datasets[1].split("@")[0] + "@" + "0" * 64
+    record["datasets"] = [datasets[0], elsewhere]
+    (older / "config.json").write_text(json.dumps(record))
+    before = _hashes(older)
+    assert run_cli(_args(world, older, "--resume")) == 0  # finished: writes nothing
+    assert _hashes(older) == before
+    assert datasets == [dataset_source(read_manifest(f)) for f in folders]  # same bytes
+    capsys.readouterr()
+    assert run_cli(_args(world, older, "--resume", "--steps", "3072")) == 0
+    out = capsys.readouterr().out
+    assert "warning:" in out and "before step 2,048" in out and datasets[1] in out
+    after = json.loads((older / "config.json").read_text())
+    assert after["datasets"] == datasets
+    assert [(c["after_step"], c["was"], c["now"]) for c in after["data_changed"]] == [
+        (2048, [elsewhere], [datasets[1]])
+    ]
 
 
 def _flip_a_byte(path: Path) -> None:

@@ -57,6 +57,10 @@ class Demonstrations:
         returns: ``(n_episodes,)`` true returns, evaluation only.
         terminated: ``(n_episodes,)`` bool, whether each episode ended by the env's
             termination (a fall) rather than a time limit; ``None`` if unknown.
+        sources: the datasets the samples were read from, each
+            ``"<minari id>@<digest>"`` (:func:`hoil.data.datasets.dataset_source`);
+            empty for data built in memory. A run records them, so that two runs
+            (on two machines, say) can tell whether they learned from the same bytes.
     """
 
     split: str
@@ -65,6 +69,7 @@ class Demonstrations:
     episode_starts: np.ndarray
     returns: np.ndarray
     terminated: np.ndarray | None = None
+    sources: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         what = f"{self.split} demonstrations"
@@ -92,6 +97,8 @@ class EvolvingData:
         returns: ``(n_episodes,)`` true returns, evaluation only.
         terminated: ``(n_episodes,)`` bool, whether each episode ended by termination;
             ``None`` if unknown.
+        sources: the datasets the samples were read from (as
+            :attr:`Demonstrations.sources`).
     """
 
     split: str
@@ -101,6 +108,7 @@ class EvolvingData:
     episode_starts: np.ndarray
     returns: np.ndarray
     terminated: np.ndarray | None = None
+    sources: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         what = f"{self.split} evolving data"
@@ -135,4 +143,5 @@ class EvolvingData:
             episode_starts=np.concatenate(starts).astype(np.int64),
             returns=np.concatenate([p.returns for p in parts]),
             terminated=terminated,
+            sources=tuple(source for p in parts for source in p.sources),
         )

@@ -346,6 +346,15 @@ def open_dataset(
     return folder, manifest, episodes
 
 
+def dataset_source(manifest: dict[str, Any]) -> str:
+    """``"<minari id>@<digest>"``: the dataset's id and the SHA-256 of its manifest's
+    file checksums (a verified dataset's bytes). Two folders with one source hold the
+    same data; a dataset regenerated on another machine (whose floating point can
+    take an episode elsewhere) or with ``--force`` after a change gets another."""
+    files = json.dumps(manifest["files"], sort_keys=True).encode()
+    return f"{manifest['minari_id']}@{hashlib.sha256(files).hexdigest()}"
+
+
 def _check_summary(
     folder: Path, manifest: dict[str, Any], episodes: list[Any], spec: DatasetSpec
 ) -> None:
@@ -402,7 +411,7 @@ def load_demonstrations(
     """The expert demonstrations under O_E (made on first use)."""
     split = load_split(split)
     spec = DatasetSpec(split.name, "demos", n_episodes, seed, policy, max_episode_steps, sampled)
-    _, _, episodes = open_dataset(spec, cache, generate)
+    _, manifest, episodes = open_dataset(spec, cache, generate)
     frames, starts = _flatten(episodes, None)
     return Demonstrations(
         split=split.name,
@@ -411,6 +420,7 @@ def load_demonstrations(
         episode_starts=starts,
         returns=np.array([float(np.sum(e.rewards)) for e in episodes]),
         terminated=np.array([bool(e.terminations[-1]) for e in episodes]),
+        sources=(dataset_source(manifest),),
     )
 
 
@@ -427,7 +437,7 @@ def load_evolving(
     """pi_1's evolving data under both views (made on first use)."""
     split = load_split(split)
     spec = DatasetSpec(split.name, "evolving", n_episodes, seed, policy, max_episode_steps, sampled)
-    _, _, episodes = open_dataset(spec, cache, generate)
+    _, manifest, episodes = open_dataset(spec, cache, generate)
     frames, starts = _flatten(episodes, EXPERT)
     learner, _ = _flatten(episodes, LEARNER)
     return EvolvingData(
@@ -438,6 +448,7 @@ def load_evolving(
         episode_starts=starts,
         returns=np.array([float(np.sum(e.rewards)) for e in episodes]),
         terminated=np.array([bool(e.terminations[-1]) for e in episodes]),
+        sources=(dataset_source(manifest),),
     )
 
 

@@ -11,8 +11,10 @@ every segment (bootstrapped like a time-out), the same in both.
 
 Run folder::
 
-    config.json       the resolved config, versions, command (and ``extended``:
-                      each extension of the run to more steps)
+    config.json       the resolved config, versions, command, the datasets it
+                      learns from (``datasets``: id and digest of each), and
+                      ``extended`` (each extension of the run to more steps) and
+                      ``data_changed`` (each resume on other datasets)
     metrics.csv       one row per segment: step, evaluation, pi_2's entropy, oracle,
                       method numbers
     sb3/              SB3's logger output (progress.csv; TensorBoard if installed)

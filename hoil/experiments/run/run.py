@@ -159,8 +159,37 @@ class Run:
             "command": " ".join(sys.argv),
             "versions": versions(),
             "runtime": runtime(),
+            "datasets": self.datasets,
         }
         atomic_write_text(self.out / "config.json", json.dumps(record, indent=2))
+
+    def _check_datasets(self, trained: int) -> None:
+        """On a resume: if the datasets are not those config.json names (regenerated on
+        another machine, say, whose floating point took an episode elsewhere), say so
+        and append the change to config.json's ``data_changed`` list: the run goes on
+        (its checkpoint holds what it learned), but it is no longer one run on one
+        set of data, and its record says from which step. A record from before
+        hoil kept ``datasets`` is left as it is."""
+        path = self.out / "config.json"
+        record = json.loads(path.read_text())
+        recorded = record.get("datasets")
+        if recorded is None or recorded == self.datasets:
+            return
+        change = {
+            "after_step": trained,
+            "was": [d for d in recorded if d not in self.datasets],
+            "now": [d for d in self.datasets if d not in recorded],
+            "hoil_revision": versions().get("hoil_revision"),
+            "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        }
+        updated = {**record, "datasets": self.datasets,
+                   "data_changed": [*record.get("data_changed", []), change]}  # fmt: skip
+        atomic_write_text(path, json.dumps(updated, indent=2))
+        self.log(
+            f"warning: {self.out}: its datasets are not those it trained on before step "
+            f"{trained:,} ({', '.join(change['now'])} differ); it goes on from its "
+            "checkpoint on these (config.json's data_changed records it)"
+        )
 
     def _schedule_record(self) -> dict[str, int]:
         """What the config's schedule becomes in whole rollouts (config.json's record)."""
@@ -222,6 +251,10 @@ class Run:
         reference = load_reference(self.split, c.data.reference, c.seed) if (
             c.data.reference
         ) else None  # fmt: skip
+        self.datasets = [*demos.sources, *evolving.sources,
+                         *(reference.sources if reference is not None else ())]  # fmt: skip
+        """What the run learns from: :func:`~hoil.data.datasets.dataset_source` of each
+        dataset (config.json's ``datasets``)."""
         torch.manual_seed(c.seed)
         self.method = make_method(c.method, c.method_options)
         # The run owns the oracle (its checkpoint is the run's); the method sees
@@ -459,6 +492,7 @@ class Run:
         else:
             self.log(f"{self.out}: resuming after segment {state['segment']} "
                      f"(step {state['step']:,})")  # fmt: skip
+            self._check_datasets(state["step"])
         self._configure_logger(state)
         if self._show_progress:
             from tqdm import tqdm
