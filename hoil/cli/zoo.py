@@ -42,7 +42,8 @@ def register(commands: argparse._SubParsersAction) -> None:
     zoo_train.add_argument("--recipe", default="default",
                            help="which of the family's recipes: default, or (Atari) pixels (a "
                            "CNN on the pixel view) or episodic-life (RAM; a lost life ends "
-                           "the training episode)")  # fmt: skip
+                           "the training episode); Kangaroo also climb (episodic-life with "
+                           "a training bonus for climbing)")  # fmt: skip
     zoo_train.add_argument("--precision", choices=PRECISIONS, default="float32",
                            help="the CNN's arithmetic: bfloat16 autocast trains the pixel "
                            "recipes 2-3x faster on a CPU with bfloat16 units")  # fmt: skip

@@ -88,6 +88,10 @@ class Recipe:
     the game's; the game goes on from there, and evaluations and cards play whole
     games. The published PPO and DQN runs that leave Kangaroo's ground floor within
     10M steps all train this way."""
+    climb_bonus: float = 0.0
+    """Atari: a training-reward bonus per RAM row of height the player climbs above
+    the highest it reached in its life (:class:`hoil.zoo.shaping.ClimbBonus`;
+    Kangaroo only); 0 for none. Evaluations and cards score the game's own reward."""
 
     def to_dict(self) -> dict[str, Any]:
         sac = self.algorithm == "SAC"
@@ -96,6 +100,7 @@ class Recipe:
         other = {"variant": self.variant} if self.variant != "default" else {}
         other |= {"policy": self.policy} if self.policy != "mlp" else {}
         other |= {"episodic_life": True} if self.episodic_life else {}
+        other |= {"climb_bonus": self.climb_bonus} if self.climb_bonus else {}
         return {
             "family": self.family,
             **other,
@@ -237,6 +242,16 @@ VARIANTS: dict[tuple[str, str], Recipe] = {
         (game, "episodic-life"): replace(RECIPES[game], variant="episodic-life", episodic_life=True)
         for game in ("Qbert", "ChopperCommand", "Kangaroo")
     },
+    # Kangaroo's default, episodic-life and pixel runs stay on the ground floor (at most
+    # 1,800 a game): this one pays for the climb (50 per row, a floor about 7 rows; a
+    # monkey punched is 200) and ends the training episode with a life
+    ("Kangaroo", "climb"): replace(
+        RECIPES["Kangaroo"],
+        variant="climb",
+        total_steps=3_000_000,
+        episodic_life=True,
+        climb_bonus=50.0,
+    ),
     **{
         (game, "pixels"): Recipe(
             game,
@@ -263,10 +278,11 @@ recipe with a lost life ending the training episode (:attr:`Recipe.episodic_life
 for Kangaroo, whose default RAM run stays on the ground floor (400-670 from 280k to
 2.5M steps). ``pixels``: PPO with a CNN on the expert's pixel view (4 stacked grey
 84x84 frames), for experts that RAM's MLP does not reach; their demonstrations are
-recorded in the same view. It trains at about 165 steps/s on one core here (Qbert:
-100k steps, with its evaluations, in 10 minutes, the other core busy), against
-thousands for RAM. Actor and critic share the NatureCNN (SB3's default); the policy
-file keeps the actor's side."""
+recorded in the same view. ``climb`` (Kangaroo): the episodic-life RAM recipe with
+:attr:`Recipe.climb_bonus`, for 3M steps. The pixel recipe trains at about 165
+steps/s on one core here (Qbert: 100k steps, with its evaluations, in 10 minutes,
+the other core busy), against thousands for RAM. Actor and critic share the
+NatureCNN (SB3's default); the policy file keeps the actor's side."""
 
 
 def recipe_for(family: str, variant: str = "default") -> Recipe:

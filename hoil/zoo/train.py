@@ -153,6 +153,10 @@ def _make_vec_env(run: TrainRun, recipe: Recipe, seed: int) -> Any:
         if recipe.obs_scale is not None:
             env = _scaled(env, recipe.obs_scale)
         env = Monitor(env)  # inside: its episodes (SB3's ep_rew_mean) are whole games
+        if recipe.climb_bonus:  # outside Monitor: its returns stay the game's
+            from hoil.zoo.shaping import ClimbBonus
+
+            env = ClimbBonus(env, recipe.family, recipe.climb_bonus)
         if recipe.episodic_life:
             from stable_baselines3.common.atari_wrappers import EpisodicLifeEnv
 
