@@ -32,7 +32,7 @@ class ClimbRam:
 
     row: int
     """RAM address of the player's row: screen y / 8, smaller is higher (Kangaroo:
-    16; standing on the ground floor 18, a jump's apex 16, the second floor 11)."""
+    16; standing on the ground floor 18, a jump's apex 16, the second floor 10-11)."""
     start_row: int
     """Rows below this one (higher on screen) earn the bonus; a jump from the
     ground floor reaches it but not beyond."""
@@ -43,7 +43,7 @@ class ClimbRam:
 CLIMB_RAM: dict[str, ClimbRam] = {"Kangaroo": ClimbRam(row=16, start_row=16, level=36)}
 """The games :class:`ClimbBonus` knows: the addresses of OCAtari's Kangaroo
 object extraction (player y ``ram[16] * 8 + 5``, level ``ram[36]``), checked here
-by walking to the first ladder and climbing it (rows 18 to 11)."""
+by walking to the first ladder and climbing it (rows 18 to 10)."""
 
 
 class ClimbBonus(gym.Wrapper):
