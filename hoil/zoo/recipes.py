@@ -92,6 +92,9 @@ class Recipe:
     """Atari: a training-reward bonus per RAM row of height the player climbs above
     the highest it reached in its life (:class:`hoil.zoo.shaping.ClimbBonus`;
     Kangaroo only); 0 for none. Evaluations and cards score the game's own reward."""
+    ladder_bonus: float = 0.0
+    """With ``climb_bonus``: a bonus per unit of x the player comes closer to its
+    floor's ladder than before in its life (first level only)."""
 
     def to_dict(self) -> dict[str, Any]:
         sac = self.algorithm == "SAC"
@@ -101,6 +104,7 @@ class Recipe:
         other |= {"policy": self.policy} if self.policy != "mlp" else {}
         other |= {"episodic_life": True} if self.episodic_life else {}
         other |= {"climb_bonus": self.climb_bonus} if self.climb_bonus else {}
+        other |= {"ladder_bonus": self.ladder_bonus} if self.ladder_bonus else {}
         return {
             "family": self.family,
             **other,
@@ -243,14 +247,16 @@ VARIANTS: dict[tuple[str, str], Recipe] = {
         for game in ("Qbert", "ChopperCommand", "Kangaroo")
     },
     # Kangaroo's default, episodic-life and pixel runs stay on the ground floor (at most
-    # 1,800 a game): this one pays for the climb (50 per row, a floor about 7 rows; a
-    # monkey punched is 200) and ends the training episode with a life
+    # 1,800 a game): this one pays for the way to each ladder (2 per unit of x, the
+    # first ladder about 106 from the start) and for the climb (50 per row, a floor
+    # about 7 rows; a monkey punched is 200), and ends the training episode with a life
     ("Kangaroo", "climb"): replace(
         RECIPES["Kangaroo"],
         variant="climb",
         total_steps=3_000_000,
         episodic_life=True,
         climb_bonus=50.0,
+        ladder_bonus=2.0,
     ),
     **{
         (game, "pixels"): Recipe(

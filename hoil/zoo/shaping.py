@@ -28,63 +28,99 @@ from hoil.errors import HoilError
 
 @dataclass(frozen=True)
 class ClimbRam:
-    """Where a game keeps its player's height, and from where the bonus counts."""
+    """Where a game keeps its player's position, and where its ladders stand."""
 
     row: int
     """RAM address of the player's row: screen y / 8, smaller is higher (Kangaroo:
     16; standing on the ground floor 18, a jump's apex 16, the second floor 10-11)."""
+    column: int
+    """RAM address of the player's x (Kangaroo: 17; 8 at the start, bottom left)."""
     start_row: int
-    """Rows below this one (higher on screen) earn the bonus; a jump from the
+    """Rows below this one (higher on screen) earn the climb bonus; a jump from the
     ground floor reaches it but not beyond."""
     level: int
     """RAM address of the level (a new level puts the player back at the bottom)."""
+    ladders: tuple[tuple[int, int], ...]
+    """The first level's ladders, bottom floor first: ``(lowest row of the floor,
+    the ladder's x)``; a player at ``row`` is on the first floor whose lowest row is
+    at most ``row``."""
 
 
-CLIMB_RAM: dict[str, ClimbRam] = {"Kangaroo": ClimbRam(row=16, start_row=16, level=36)}
+CLIMB_RAM: dict[str, ClimbRam] = {
+    "Kangaroo": ClimbRam(
+        row=16, column=17, start_row=16, level=36, ladders=((14, 114), (7, 6), (-1, 114))
+    )
+}
 """The games :class:`ClimbBonus` knows: the addresses of OCAtari's Kangaroo
-object extraction (player y ``ram[16] * 8 + 5``, level ``ram[36]``), checked here
-by walking to the first ladder and climbing it (rows 18 to 10)."""
+object extraction (player y ``ram[16] * 8 + 5``, x ``ram[17] + 15``, level
+``ram[36]``) and its level-0 ladders (screen x 132, 20, 132), checked here by
+walking to each and climbing it (rows 18 to 10 at x 114, 11 to 7 at x 4-8)."""
 
 
 class ClimbBonus(gym.Wrapper):
     """Adds ``bonus`` to the reward for each row the player climbs above the highest
-    row it reached since its life (or level) began, rows above ``start_row`` only.
+    row it reached since its life (or level) began, rows above ``start_row`` only;
+    and, on the first level, ``approach`` for each unit of x it comes closer to its
+    floor's ladder than it had come on that floor in its life.
 
+    The approach bonus is what makes the climb findable: PPO's policy on the ground
+    floor stays at the left wall (x under 40), 100 units from the first ladder, and a
+    random walk does not cross that within a life. Both are records, so a life's
+    bonus is bounded and walking back and forth earns nothing.
     Wrap it outside :class:`~stable_baselines3.common.monitor.Monitor` (so that the
     logged episode returns are the game's) and inside SB3's ``EpisodicLifeEnv``.
     Reads the emulator's RAM and lives; the observation is left as it is.
     """
 
-    def __init__(self, env: gym.Env, family: str, bonus: float) -> None:
+    def __init__(self, env: gym.Env, family: str, bonus: float, approach: float = 0.0) -> None:
         super().__init__(env)
         if family not in CLIMB_RAM:
             raise HoilError(f"no climb bonus for {family!r}: known {', '.join(sorted(CLIMB_RAM))}")
-        if not bonus > 0:
-            raise HoilError(f"the climb bonus must be positive, got {bonus}")
+        if not bonus > 0 or approach < 0:
+            raise HoilError(
+                f"the climb bonus must be positive and the approach bonus not negative, "
+                f"got {bonus} and {approach}"
+            )
         self.ram = CLIMB_RAM[family]
         self.bonus = float(bonus)
-        self._highest = self.ram.start_row
-        self._lives = 0
-        self._level = 0
+        self.approach = float(approach)
+        self._restart(lives=0, level=0)
 
-    def _state(self) -> tuple[int, int, int]:
+    def _restart(self, lives: int, level: int) -> None:
+        """A new life or level: the player is back at the bottom, its records cleared."""
+        self._lives, self._level = lives, level
+        self._highest = self.ram.start_row
+        self._closest: dict[int, int] = {}  # floor -> closest x distance to its ladder
+
+    def _state(self) -> tuple[int, int, int, int]:
         ale = self.env.unwrapped.ale  # type: ignore[attr-defined]
         ram = ale.getRAM()
-        return int(ram[self.ram.row]), int(ram[self.ram.level]), int(ale.lives())
+        r = self.ram
+        return int(ram[r.row]), int(ram[r.column]), int(ram[r.level]), int(ale.lives())
+
+    def _floor(self, row: int) -> int:
+        return next(i for i, (lowest, _) in enumerate(self.ram.ladders) if row >= lowest)
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
-        _, self._level, self._lives = self._state()
-        self._highest = self.ram.start_row
+        _, _, level, lives = self._state()
+        self._restart(lives, level)
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        row, level, lives = self._state()
+        row, column, level, lives = self._state()
         if lives < self._lives or level != self._level:  # back at the bottom
-            self._highest = self.ram.start_row
-        self._lives, self._level = lives, level
+            self._restart(lives, level)
+        self._lives = lives
         climbed = max(0, self._highest - row)
-        if climbed:
-            self._highest = row
-        return obs, float(reward) + self.bonus * climbed, terminated, truncated, info
+        self._highest = min(self._highest, row)
+        approached = 0
+        if self.approach and level == 0:
+            floor = self._floor(row)
+            distance = abs(column - self.ram.ladders[floor][1])
+            closest = self._closest.setdefault(floor, distance)
+            approached = max(0, closest - distance)
+            self._closest[floor] = min(closest, distance)
+        shaped = float(reward) + self.bonus * climbed + self.approach * approached
+        return obs, shaped, terminated, truncated, info

@@ -156,7 +156,7 @@ def _make_vec_env(run: TrainRun, recipe: Recipe, seed: int) -> Any:
         if recipe.climb_bonus:  # outside Monitor: its returns stay the game's
             from hoil.zoo.shaping import ClimbBonus
 
-            env = ClimbBonus(env, recipe.family, recipe.climb_bonus)
+            env = ClimbBonus(env, recipe.family, recipe.climb_bonus, recipe.ladder_bonus)
         if recipe.episodic_life:
             from stable_baselines3.common.atari_wrappers import EpisodicLifeEnv
 
