@@ -11,9 +11,10 @@ and no recipe found it by itself.
 
 :class:`ClimbBonus` pays for the climb: a bonus for each RAM row of height the
 player reaches above the highest it had reached in its life, counted from just
-above a jump's apex so that jumping on the ground floor earns nothing. The bonus
-of a life is bounded (the screen's height times the bonus), so it cannot be farmed;
-it resets with each life and each level.
+above a jump's apex so that jumping on the ground floor earns nothing, and (first
+level) one for each unit of x it comes closer to its floor's ladder than before in
+its life. Both pay records, so a life's bonus is bounded (the screen's height and
+width times the bonuses) and cannot be farmed; they reset with each life and level.
 """
 
 from __future__ import annotations
