@@ -26,22 +26,22 @@ def _kangaroo(bonus: float = 50.0, approach: float = 0.0) -> ClimbBonus:
 
 def _walk_and_climb(
     env: ClimbBonus, steps: int
-) -> tuple[list[float], list[float], list[int], list[int]]:
+) -> tuple[list[float], list[int], list[int], list[int]]:
     """Walk right to the ladder, then hold UP: the shaped rewards, and the player's
     row, lives and x after each step."""
     env.reset(seed=0)
     ale = env.unwrapped.ale  # type: ignore[attr-defined]
-    shaped, game, lives, columns = [], [], [], []
+    shaped, rows, lives, columns = [], [], [], []
     for _ in range(steps):
         action = RIGHT if int(ale.getRAM()[17]) < LADDER_X else UP
         _, reward, terminated, truncated, _ = env.step(action)
         shaped.append(float(reward))
-        game.append(float(ale.getRAM()[16]))  # the row after the step
+        rows.append(int(ale.getRAM()[16]))
         lives.append(int(ale.lives()))
         columns.append(int(ale.getRAM()[17]))
         if terminated or truncated:
             break
-    return shaped, game, lives, columns
+    return shaped, rows, lives, columns
 
 
 def test_climbing_a_ladder_earns_the_bonus_once_per_row_and_again_in_the_next_life() -> None:
