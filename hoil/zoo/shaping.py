@@ -54,8 +54,8 @@ CLIMB_RAM: dict[str, ClimbRam] = {
 }
 """The games :class:`ClimbBonus` knows: the addresses of OCAtari's Kangaroo
 object extraction (player y ``ram[16] * 8 + 5``, x ``ram[17] + 15``, level
-``ram[36]``) and its level-0 ladders (screen x 132, 20, 132), checked here by
-walking to each and climbing it (rows 18 to 10 at x 114, 11 to 7 at x 4-8)."""
+``ram[36]``) and its level-0 ladders (screen x 132, 20, 132), the first two checked here by
+walking to them and climbing (rows 18 to 10 at x 114, 11 to 7 at x 4-8)."""
 
 
 class ClimbBonus(gym.Wrapper):
