@@ -34,6 +34,9 @@ def play(path: Path, games: int, seed: int) -> list[tuple[float, int, int]]:
     """``(score, steps, highest row)`` of each game."""
     from hoil.zoo.acting import make_acting_env
     from hoil.zoo.policy import ZooPolicy
+    from hoil.zoo.shaping import CLIMB_RAM
+
+    row_address = CLIMB_RAM["Kangaroo"].row
 
     policy = ZooPolicy.load(path)
     env = make_acting_env("Kangaroo", policy.acts_on)
@@ -46,7 +49,7 @@ def play(path: Path, games: int, seed: int) -> list[tuple[float, int, int]]:
         while not done and steps < 27_000:
             obs, reward, terminated, truncated, _ = env.step(policy.act(obs[None], rng)[0])
             score, steps = score + float(reward), steps + 1
-            highest = min(highest, int(env.unwrapped.ale.getRAM()[16]))  # type: ignore[attr-defined]
+            highest = min(highest, int(env.unwrapped.ale.getRAM()[row_address]))  # type: ignore[attr-defined]
             done = terminated or truncated
         out.append((score, steps, highest))
     return out
